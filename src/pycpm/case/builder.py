@@ -1,0 +1,92 @@
+"""From a validated case to the initial ParticleSet: fluid fill, walls, masses (Eq. 9)."""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pycpm.case.errors import CaseError
+from pycpm.case.fill import fill_regions
+from pycpm.case.schema import Case
+from pycpm.case.walls import MIN_SEPARATION, build_wall
+from pycpm.neighbors import cell_order, find_neighbours
+from pycpm.operators.weights import influence_radius
+from pycpm.particles import Kind, ParticleSet
+from pycpm.physics.density import particle_mass, weight_sums
+
+
+def build_particles(case: Case) -> ParticleSet:
+    """The initial particles of a case, ordered by cell, with masses from Eq. (9)."""
+    dim, spacing = case.dimensions, case.particle_spacing
+    fluid_position, fluid_index = fill_regions(case)
+    densities = np.array([f.density for f in case.fluids.values()])
+    wall_fluid = int(np.argmax(densities))  # Walls take the densest fluid's reference density
+
+    positions, normals, kinds, walls, nearest = [], [], [], [], []
+    total = 0
+    for w, wall in enumerate(case.walls):
+        built = build_wall(wall, spacing, dim)
+        m, q = len(built.wall_position), len(built.dummy_position)
+        positions += [built.wall_position, built.dummy_position]
+        normals += [built.normal, np.zeros((q, dim))]
+        kinds += [np.full(m, Kind.WALL), np.full(q, Kind.DUMMY)]
+        walls += [np.full(m + q, w)]
+        nearest += [np.full(m, -1), built.nearest_wall + total]  # Relative to the first solid particle
+        total += m + q
+    if case.walls:
+        solid = np.concatenate(positions)
+        solid_normal = np.concatenate(normals)
+        fluid_position, fluid_index = _outside_walls(fluid_position, fluid_index, solid, solid_normal, spacing)
+    if len(fluid_position) == 0:
+        raise CaseError("regions", [r.model_dump(exclude_none=True) for r in case.regions],
+                        "hold no fluid particle inside the walls; check the boxes against particle_spacing")
+
+    n_fluid = len(fluid_position)
+    solid_nearest = np.concatenate(nearest) if nearest else np.zeros(0, dtype=np.int64)
+    position = np.concatenate([fluid_position] + positions)
+    kind = np.concatenate([np.full(n_fluid, Kind.FLUID)] + kinds).astype(np.int8)
+    fluid = np.concatenate([fluid_index, np.full(total, wall_fluid)]).astype(np.int8)
+    wall = np.concatenate([np.full(n_fluid, -1)] + walls).astype(np.int32)
+    normal = np.concatenate([np.zeros((n_fluid, dim))] + normals)
+    nearest_wall = np.concatenate([np.full(n_fluid, -1), solid_nearest]).astype(np.int64)
+    nearest_wall[kind == Kind.DUMMY] += n_fluid
+    reference_density = densities[fluid]
+    n = len(position)
+    particles = ParticleSet(
+        position=position,
+        velocity=np.zeros((n, dim)),
+        pressure=np.full(n, case.atmospheric_pressure),
+        density=reference_density.copy(),
+        reference_density=reference_density,
+        mass=np.zeros(n),
+        kind=kind,
+        fluid=fluid,
+        wall=wall,
+        normal=normal,
+        nearest_wall=nearest_wall,
+        fluid_names=tuple(case.fluids),
+        wall_names=tuple(w.name for w in case.walls),
+    )
+    radius = influence_radius(spacing)
+    particles.reorder(cell_order(particles.position, radius))
+    neighbours = find_neighbours(particles.position, radius)
+    compressible = np.array([f.compressible for f in case.fluids.values()])[particles.fluid]
+    compressible &= particles.kind == Kind.FLUID
+    sums = weight_sums(particles.position, neighbours, compressible)
+    try:
+        particles.mass = particle_mass(particles.reference_density, sums)
+    except ValueError as error:
+        raise CaseError("particle_spacing", spacing, f"leaves isolated particles: {error}") from None
+    return particles
+
+
+def _outside_walls(position, fluid, solid, solid_normal, spacing):
+    """Drop fluid nodes closer than L0/2 to a wall or dummy particle, or on a wall's solid side."""
+    tree = cKDTree(solid)
+    distance, nearest = tree.query(position)
+    too_close = distance < MIN_SEPARATION * spacing * (1.0 - 1e-9)
+    is_wall = np.linalg.norm(solid_normal, axis=1) > 0
+    wall_tree = cKDTree(solid[is_wall])
+    _, nearest_wall = wall_tree.query(position)
+    wall_position, wall_normal = solid[is_wall][nearest_wall], solid_normal[is_wall][nearest_wall]
+    solid_side = np.einsum("pd,pd->p", position - wall_position, wall_normal) > 0.0
+    keep = ~(too_close | solid_side)
+    return position[keep], fluid[keep]

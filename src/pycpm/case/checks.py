@@ -1,0 +1,165 @@
+"""Checks of a case that involve several keys: dimensions and cross references."""
+
+from pathlib import Path
+
+from pycpm.case.errors import CaseError
+from pycpm.case.schema import Case, Rotation, Table, Translation
+
+AXES = {2: ("x", "y"), 3: ("x", "y", "z")}
+
+
+def check_case(case: Case, base_directory: Path) -> None:
+    """Raise :class:`CaseError` for the first inconsistency found."""
+    dim = case.dimensions
+    three_d_key = "is a 3D key; this case has dimensions = 2"
+    _check_length("gravity", case.gravity, dim)
+
+    for name, fluid in case.fluids.items():
+        if not fluid.compressible and "gamma" in fluid.model_fields_set:
+            raise CaseError(f"fluids.{name}.gamma", fluid.gamma, "applies only with compressible = true")
+
+    for i, region in enumerate(case.regions):
+        key = f"regions[{i}]"
+        if region.fluid not in case.fluids:
+            raise CaseError(f"{key}.fluid", region.fluid, f"must name a fluid: {_names(case.fluids)}")
+        if (region.box is None) == (region.polygon is None):
+            raise CaseError(key, _given(region, "box", "polygon"), "give exactly one of 'box' or 'polygon'")
+        if region.box is not None:
+            _check_box(f"{key}.box", region.box, dim)
+        else:
+            if dim == 3:
+                raise CaseError(f"{key}.polygon", region.polygon, "is a 2D key; use 'box' in 3D")
+            for v, vertex in enumerate(region.polygon):
+                _check_length(f"{key}.polygon[{v}]", vertex, 2)
+            if _self_intersects(region.polygon):
+                raise CaseError(f"{key}.polygon", region.polygon, "must not intersect itself")
+
+    seen_walls = set()
+    for i, wall in enumerate(case.walls):
+        key = f"walls[{i}]"
+        if wall.name in seen_walls:
+            raise CaseError(f"{key}.name", wall.name, "must be unique among walls")
+        seen_walls.add(wall.name)
+        if (wall.box is None) == (wall.polyline is None):
+            raise CaseError(key, _given(wall, "box", "polyline"), "give exactly one of 'box' or 'polyline'")
+        if wall.box is not None:
+            _check_box(f"{key}.box", wall.box, dim)
+            for face in wall.open:
+                if dim == 2 and face.startswith("z"):
+                    raise CaseError(f"{key}.open", face, three_d_key)
+        else:
+            if dim == 3:
+                raise CaseError(f"{key}.polyline", wall.polyline, "is a 2D key; use 'box' in 3D")
+            if wall.open:
+                raise CaseError(f"{key}.open", wall.open, "applies only to a 'box' wall")
+            for v, vertex in enumerate(wall.polyline):
+                _check_length(f"{key}.polyline[{v}]", vertex, 2)
+        if wall.motion is not None and wall.motion not in case.motions:
+            raise CaseError(f"{key}.motion", wall.motion, f"must name a motion: {_names(case.motions)}")
+
+    for name, motion in case.motions.items():
+        key = f"motions.{name}"
+        if motion.stop is not None and motion.stop <= motion.start:
+            raise CaseError(f"{key}.stop", motion.stop, f"must be greater than start = {motion.start}")
+        if isinstance(motion, Translation) and motion.axis not in AXES[dim]:
+            raise CaseError(f"{key}.axis", motion.axis, three_d_key)
+        if isinstance(motion, Rotation):
+            _check_length(f"{key}.pivot", motion.pivot, dim)
+            _check_rotation(key, motion, dim)
+        if isinstance(motion, Table):
+            if motion.pivot is not None:
+                _check_length(f"{key}.pivot", motion.pivot, dim)
+            path = (base_directory / motion.file).resolve()
+            if not path.is_file():
+                raise CaseError(f"{key}.file", motion.file, f"must be an existing CSV file (looked for {path})")
+            motion.file = str(path)
+
+    seen_probes = set()
+    position_length = {"pressure": dim, "elevation": dim - 1}
+    for i, probe in enumerate(case.probes):
+        key = f"probes[{i}]"
+        if probe.name in seen_probes:
+            raise CaseError(f"{key}.name", probe.name, "must be unique among probes")
+        seen_probes.add(probe.name)
+        if probe.type == "front":
+            if probe.position is not None:
+                raise CaseError(f"{key}.position", probe.position, "a 'front' probe takes no position")
+        elif probe.position is None:
+            raise CaseError(f"{key}.position", None, f"a '{probe.type}' probe needs a position")
+        else:
+            _check_length(f"{key}.position", probe.position, position_length[probe.type])
+        if probe.wall is not None and probe.wall not in seen_walls:
+            raise CaseError(f"{key}.wall", probe.wall, f"must name a wall: {_names(seen_walls)}")
+        if probe.absolute and probe.type != "pressure":
+            raise CaseError(f"{key}.absolute", True, "applies only to 'pressure' probes")
+
+    if case.time_step.fixed is not None and case.time_step.max is not None:
+        raise CaseError("time_step.max", case.time_step.max, "cannot be combined with time_step.fixed")
+
+
+def _check_rotation(key: str, motion: Rotation, dim: int) -> None:
+    if dim == 2:
+        for extra in ("roll", "pitch"):
+            if getattr(motion, extra) is not None:
+                raise CaseError(f"{key}.{extra}", getattr(motion, extra).model_dump(),
+                                "is a 3D key; a 2D rotation takes amplitude, omega and phase")
+        for needed in ("amplitude", "omega"):
+            if getattr(motion, needed) is None:
+                raise CaseError(f"{key}.{needed}", None, "a 2D rotation needs amplitude [deg] and omega [rad/s]")
+    else:
+        for extra in ("amplitude", "omega"):
+            if getattr(motion, extra) is not None:
+                raise CaseError(f"{key}.{extra}", getattr(motion, extra),
+                                "is a 2D key; a 3D rotation takes [roll] and/or [pitch] tables")
+        if motion.roll is None and motion.pitch is None:
+            raise CaseError(key, None, "a 3D rotation needs a 'roll' or a 'pitch' sinusoid (or both)")
+
+
+def _check_length(key: str, vector, length: int) -> None:
+    if len(vector) != length:
+        raise CaseError(key, vector, f"must have {length} components")
+
+
+def _check_box(key: str, box, dim: int) -> None:
+    for c, corner in enumerate(box):
+        _check_length(f"{key}[{c}]", corner, dim)
+    if any(lo >= hi for lo, hi in zip(*box)):
+        raise CaseError(key, box, "the first corner must be below the second on every axis")
+
+
+def _given(model, *keys) -> dict:
+    return {k: getattr(model, k) for k in keys if getattr(model, k) is not None}
+
+
+def _names(names) -> str:
+    return ", ".join(sorted(names)) if names else "(none defined)"
+
+
+def _self_intersects(polygon) -> bool:
+    """Whether two non-adjacent edges of a closed polygon intersect or touch."""
+    n = len(polygon)
+    edges = [(polygon[i], polygon[(i + 1) % n]) for i in range(n)]
+    for a in range(n):
+        for b in range(a + 1, n):
+            if b == a + 1 or (a == 0 and b == n - 1):
+                continue
+            if _segments_meet(*edges[a], *edges[b]):
+                return True
+    return False
+
+
+def _segments_meet(p, q, r, s) -> bool:
+    def orientation(a, b, c):
+        value = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        return (value > 0) - (value < 0)
+
+    def on_segment(a, b, c):
+        return min(a[0], b[0]) <= c[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= c[1] <= max(a[1], b[1])
+
+    o1, o2, o3, o4 = orientation(p, q, r), orientation(p, q, s), orientation(r, s, p), orientation(r, s, q)
+    if o1 != o2 and o3 != o4:
+        return True
+    return any(
+        o == 0 and on_segment(a, b, c)
+        for o, a, b, c in ((o1, p, q, r), (o2, p, q, s), (o3, r, s, p), (o4, r, s, q))
+    )

@@ -1,0 +1,122 @@
+"""Schema of a pycpm case file (TOML), checked by Pydantic.
+
+The keys follow ``docs/case-file.md``; everything is in SI units. This module
+checks types and ranges of single values; :mod:`pycpm.case.checks` checks what
+depends on several keys (dimensions, names referring to other entries).
+"""
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Vector = list[float]
+Corners = Annotated[list[Vector], Field(min_length=2, max_length=2)]
+Face = Literal["x-", "x+", "y-", "y+", "z-", "z+", "top"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class TimeStep(_Strict):
+    cfl: float = Field(0.2, gt=0.0, le=1.0, description="Courant number C_max of Eq. (13)")
+    max: float | None = Field(None, gt=0.0, description="Upper bound on the time step [s]")
+    fixed: float | None = Field(
+        None, gt=0.0, description="Fixed time step [s], checked against Eq. (13) with a warning"
+    )
+
+
+class Fluid(_Strict):
+    density: float = Field(gt=0.0, description="Reference density rho_0 [kg/m^3]")
+    viscosity: float = Field(ge=0.0, description="Dynamic viscosity mu [Pa s]")
+    compressible: bool = Field(False, description="Polytropic gas (Eqs. 20-21) instead of incompressible")
+    gamma: float = Field(1.4, ge=1.0, description="Polytropic exponent of a compressible fluid")
+
+
+class Region(_Strict):
+    fluid: str = Field(description="Name of a [fluids.*] entry")
+    box: Corners | None = Field(None, description="[min corner, max corner] [m]")
+    polygon: Annotated[list[Vector], Field(min_length=3)] | None = Field(
+        None, description="2D: closed polygon of vertices [m]"
+    )
+
+
+class Wall(_Strict):
+    name: str = Field(min_length=1)
+    box: Corners | None = Field(None, description="Container [min corner, max corner] [m]")
+    open: list[Face] = Field(default_factory=list, description="Faces of the box left open")
+    polyline: Annotated[list[Vector], Field(min_length=2)] | None = Field(
+        None, description="2D: an open wall line; the fluid is on its left-hand side [m]"
+    )
+    motion: str | None = Field(None, description="Name of a [motions.*] entry")
+
+
+class _Motion(_Strict):
+    start: float = Field(0.0, ge=0.0, description="Time the motion starts [s]")
+    stop: float | None = Field(None, gt=0.0, description="Time the motion stops [s]")
+
+
+class Translation(_Motion):
+    type: Literal["translation"]
+    axis: Literal["x", "y", "z"]
+    amplitude: float = Field(description="[m]; x(t) = amplitude sin(omega t + phase)")
+    omega: float = Field(ge=0.0, description="[rad/s]")
+    phase: float = Field(0.0, description="[rad]")
+
+
+class Sinusoid(_Strict):
+    amplitude: float = Field(description="[degrees]")
+    omega: float = Field(ge=0.0, description="[rad/s]")
+    phase: float = Field(0.0, description="[rad]")
+
+
+class Rotation(_Motion):
+    type: Literal["rotation"]
+    pivot: Vector = Field(description="Centre of rotation [m]")
+    amplitude: float | None = Field(None, description="2D: angle amplitude [degrees]")
+    omega: float | None = Field(None, ge=0.0, description="2D: [rad/s]")
+    phase: float = Field(0.0, description="2D: [rad]")
+    roll: Sinusoid | None = Field(None, description="3D: rotation about x")
+    pitch: Sinusoid | None = Field(None, description="3D: rotation about y")
+
+
+class Table(_Motion):
+    type: Literal["table"]
+    file: str = Field(min_length=1, description="CSV file, relative to the case file")
+    pivot: Vector | None = Field(None, description="Centre of rotation for angle tables [m]")
+
+
+Motion = Annotated[Union[Translation, Rotation, Table], Field(discriminator="type")]
+
+
+class Probe(_Strict):
+    name: str = Field(min_length=1)
+    type: Literal["pressure", "elevation", "front"]
+    position: Vector | None = Field(
+        None, description="pressure: a point; elevation: [x] in 2D, [x, y] in 3D; front: none"
+    )
+    wall: str | None = Field(None, description="Name of the wall the probe moves with")
+    absolute: bool = Field(False, description="Report absolute instead of gauge pressure")
+
+
+class Output(_Strict):
+    probe_interval: float = Field(0.001, gt=0.0, description="[s]")
+    snapshot_interval: float = Field(0.02, gt=0.0, description="[s]")
+    directory: str | None = Field(None, description="Output folder; --out overrides it")
+
+
+class Case(_Strict):
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+    description: str = Field("", description="One line shown by `pycpm cases`")
+    dimensions: Literal[2, 3]
+    particle_spacing: float = Field(gt=0.0, description="Initial particle spacing L0 [m]")
+    end_time: float = Field(gt=0.0, description="[s]")
+    gravity: Vector = Field(description="[m/s^2]; the last axis is vertical")
+    atmospheric_pressure: float = Field(1.013e5, gt=0.0, description="[Pa]")
+    time_step: TimeStep = Field(default_factory=TimeStep)
+    fluids: Annotated[dict[str, Fluid], Field(min_length=1)]
+    regions: Annotated[list[Region], Field(min_length=1)]
+    walls: list[Wall] = Field(default_factory=list)
+    motions: dict[str, Motion] = Field(default_factory=dict)
+    probes: list[Probe] = Field(default_factory=list)
+    output: Output = Field(default_factory=Output)

@@ -1,0 +1,157 @@
+"""Wall particles on the wall and two layers of dummy particles outside it (seed §3.4).
+
+Each wall yields wall particles (with outward unit normals, pointing out of the
+fluid into the solid) and dummy particles (each with the index of its nearest
+wall particle, from which its pressure is taken).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pycpm.case.schema import Wall
+
+#: Dummy layers outside the wall layer: two, covering r_e = 2.1 L0 (seed §3.4).
+DUMMY_LAYERS = 2
+#: Two particles of one wall closer than this fraction of L0 are the same particle.
+MIN_SEPARATION = 0.5
+
+
+@dataclass(frozen=True)
+class WallParticles:
+    wall_position: np.ndarray  # (m, dim)
+    normal: np.ndarray  # (m, dim)
+    dummy_position: np.ndarray  # (q, dim)
+    nearest_wall: np.ndarray  # (q,) index into wall_position
+
+
+def build_wall(wall: Wall, spacing: float, dim: int) -> WallParticles:
+    if wall.box is not None:
+        return _box_container(np.asarray(wall.box, float), set(wall.open), spacing, dim)
+    return _polyline(np.asarray(wall.polyline, float), spacing)
+
+
+def _box_container(box: np.ndarray, open_faces: set, spacing: float, dim: int) -> WallParticles:
+    """Wall and dummy particles of a box container on a lattice aligned with its faces.
+
+    Each axis is divided into round(length / L0) intervals, so the lattice
+    spacing along it is within L0/2 / n of L0 and the corners lie on nodes.
+    Lattice indices run from -2 to n + 2: index 0 and n are the faces.
+    """
+    vertical = "xyz"[dim - 1]
+    open_faces = {f"{vertical}+" if face == "top" else face for face in open_faces}
+    length = box[1] - box[0]
+    intervals = np.maximum(1, np.rint(length / spacing)).astype(np.int64)
+    step = length / intervals
+    axes = [np.arange(-DUMMY_LAYERS, n + DUMMY_LAYERS + 1) for n in intervals]
+    grid_shape = tuple(len(a) for a in axes)
+    index = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
+
+    closed_minus = np.array([f"{'xyz'[a]}-" not in open_faces for a in range(dim)])
+    closed_plus = np.array([f"{'xyz'[a]}+" not in open_faces for a in range(dim)])
+    at_minus, at_plus = index <= 0, index >= intervals
+    beyond_minus, beyond_plus = index < 0, index > intervals
+    touches_closed = np.any((at_minus & closed_minus) | (at_plus & closed_plus), axis=1)
+    beyond_open = np.any((beyond_minus & ~closed_minus) | (beyond_plus & ~closed_plus), axis=1)
+    keep = touches_closed & ~beyond_open
+    on_wall = keep & ~np.any(beyond_minus | beyond_plus, axis=1)
+    dummy = keep & ~on_wall
+
+    def positions(idx):
+        return box[0] + idx * step
+
+    wall_index = index[on_wall]
+    normal = -((wall_index == 0) & closed_minus).astype(float) + (
+        (wall_index == intervals) & closed_plus
+    ).astype(float)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+
+    # A dummy's nearest wall particle is its lattice index clamped onto the box.
+    flat = np.full(int(np.prod(grid_shape)), -1, dtype=np.int64)
+    flat[np.ravel_multi_index((wall_index + DUMMY_LAYERS).T, grid_shape)] = np.arange(len(wall_index))
+    clamped = np.clip(index[dummy], 0, intervals)
+    nearest = flat[np.ravel_multi_index((clamped + DUMMY_LAYERS).T, grid_shape)]
+    assert np.all(nearest >= 0), "every dummy clamps onto a wall particle"
+    return WallParticles(positions(wall_index), normal, positions(index[dummy]), nearest)
+
+
+def _polyline(vertices: np.ndarray, spacing: float) -> WallParticles:
+    """Wall particles along an open polyline and dummy layers on its right-hand side."""
+    tangent = np.diff(vertices, axis=0)
+    length = np.linalg.norm(tangent, axis=1)
+    tangent /= length[:, None]
+    segment_normal = np.stack([tangent[:, 1], -tangent[:, 0]], axis=1)  # Right-hand side
+    intervals = np.maximum(1, np.rint(length / spacing)).astype(np.int64)
+
+    points, normals = [], []
+    for s, n in enumerate(intervals):
+        fraction = np.arange(n)[:, None] / n
+        points.append(vertices[s] + fraction * (vertices[s + 1] - vertices[s]))
+        normals.append(np.repeat(segment_normal[s][None], n, axis=0))
+    points.append(vertices[-1][None])
+    normals.append(segment_normal[-1][None])
+    wall_position = np.concatenate(points)
+    normal = np.concatenate(normals)
+    # At interior vertices the normal is the mean of the two segment normals.
+    vertex_rows = np.concatenate([[0], np.cumsum(intervals)])
+    for v in range(1, len(vertices) - 1):
+        mean = segment_normal[v - 1] + segment_normal[v]
+        norm = np.linalg.norm(mean)
+        normal[vertex_rows[v]] = mean / norm if norm > 0 else segment_normal[v]
+
+    accepted = wall_position
+    dummies = []
+    for layer in range(1, DUMMY_LAYERS + 1):
+        offset = layer * spacing
+        candidates = [wall_position[vertex_rows[s] : vertex_rows[s + 1] + 1] + offset * segment_normal[s]
+                      for s in range(len(intervals))]
+        for v in range(1, len(vertices) - 1):
+            turn = tangent[v - 1, 0] * tangent[v, 1] - tangent[v - 1, 1] * tangent[v, 0]
+            if turn > 0:  # Left turn: the solid side opens up, fill the corner by an arc.
+                start = np.arctan2(segment_normal[v - 1, 1], segment_normal[v - 1, 0])
+                sweep = np.arccos(np.clip(segment_normal[v - 1] @ segment_normal[v], -1.0, 1.0))
+                count = max(1, int(np.ceil(sweep * offset / spacing)))
+                angles = start + sweep * np.arange(1, count) / count
+                candidates.append(vertices[v] + offset * np.stack([np.cos(angles), np.sin(angles)], axis=1))
+        candidates = np.concatenate(candidates)
+        candidates = candidates[_on_solid_side(candidates, vertices, segment_normal, normal[vertex_rows], spacing)]
+        candidates = _thin(candidates, accepted, MIN_SEPARATION * spacing)
+        dummies.append(candidates)
+        accepted = np.concatenate([accepted, candidates])
+    dummy_position = np.concatenate(dummies)
+    _, nearest = cKDTree(wall_position).query(dummy_position)
+    return WallParticles(wall_position, normal, dummy_position, nearest.astype(np.int64))
+
+
+def _on_solid_side(points, vertices, segment_normal, vertex_normal, spacing) -> np.ndarray:
+    """Points on the right of the polyline, at least MIN_SEPARATION L0 from it."""
+    start, end = vertices[:-1], vertices[1:]
+    direction = end - start
+    t = np.einsum("psd,sd->ps", points[:, None, :] - start[None], direction) / np.einsum(
+        "sd,sd->s", direction, direction
+    )
+    t = np.clip(t, 0.0, 1.0)
+    foot = start[None] + t[..., None] * direction[None]
+    distance = np.linalg.norm(points[:, None, :] - foot, axis=2)
+    nearest = np.argmin(distance, axis=1)
+    rows = np.arange(len(points))
+    t_nearest = t[rows, nearest]
+    # Where the foot is a vertex, the side is judged by that vertex's mean normal.
+    side_normal = segment_normal[nearest].copy()
+    at_start, at_end = t_nearest <= 0.0, t_nearest >= 1.0
+    side_normal[at_start] = vertex_normal[nearest[at_start]]
+    side_normal[at_end] = vertex_normal[nearest[at_end] + 1]
+    signed = np.einsum("pd,pd->p", points - foot[rows, nearest], side_normal)
+    return (signed > 0.0) & (distance[rows, nearest] >= MIN_SEPARATION * spacing * (1.0 - 1e-9))
+
+
+def _thin(candidates: np.ndarray, accepted: np.ndarray, separation: float) -> np.ndarray:
+    """Drop candidates closer than ``separation`` to an accepted point or an earlier candidate."""
+    far, _ = cKDTree(accepted).query(candidates, distance_upper_bound=separation)
+    candidates = candidates[~np.isfinite(far)]
+    drop = set()
+    for i, j in sorted(cKDTree(candidates).query_pairs(separation * (1.0 - 1e-9))):
+        if i not in drop:
+            drop.add(j)
+    return np.delete(candidates, sorted(drop), axis=0)

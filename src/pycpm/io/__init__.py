@@ -1,0 +1,1 @@
+"""Output: VTK snapshots, resolved case, summary (and later probes and checkpoints)."""

@@ -1,0 +1,198 @@
+"""Numba kernels of the Taylor-series weighted-least-squares operators (Eqs. 14-19).
+
+Basis of the fit, with (h, k, l) the offsets to a neighbour scaled by L0:
+2D ``[h, k, h^2/2, k^2/2, h k]`` and 3D ``[h, k, l, h^2/2, k^2/2, l^2/2, h k, h l, k l]``,
+so the first ``dim`` terms are the gradient and the next ``dim`` the pure second
+derivatives whose sum is the Laplacian.
+"""
+
+import math
+
+import numba
+import numpy as np
+
+from pycpm.operators._weight_kernels import least_squares_weight
+
+# Smallest pivot of the equilibrated moment matrix (unit diagonal) accepted for a
+# fit; below it the fit falls back to a lower order (see taylor.py).
+MIN_PIVOT = 1e-6
+
+
+@numba.njit(cache=True, inline="always")
+def _basis(dx, dim, out):
+    if dim == 2:
+        h, k = dx[0], dx[1]
+        out[0] = h
+        out[1] = k
+        out[2] = 0.5 * h * h
+        out[3] = 0.5 * k * k
+        out[4] = h * k
+    else:
+        h, k, l = dx[0], dx[1], dx[2]
+        out[0] = h
+        out[1] = k
+        out[2] = l
+        out[3] = 0.5 * h * h
+        out[4] = 0.5 * k * k
+        out[5] = 0.5 * l * l
+        out[6] = h * k
+        out[7] = h * l
+        out[8] = k * l
+
+
+@numba.njit(cache=True, inline="always")
+def _cholesky_equilibrated(moment, scale, factor, size):
+    """Cholesky factor of D M D (D = diag(M)^-1/2) in ``factor``.
+
+    Returns the number of leading terms whose pivots pass MIN_PIVOT: ``size`` for a
+    full factorisation, fewer where the fit degenerates. The leading block of the
+    factor is the factor of the leading block, so a failure past the gradient
+    terms still leaves a valid first-order fit.
+    """
+    for a in range(size):
+        if moment[a, a] <= 0.0:
+            return a
+        scale[a] = 1.0 / math.sqrt(moment[a, a])
+        for b in range(a + 1):
+            s = moment[a, b] * scale[a] * scale[b]
+            for c in range(b):
+                s -= factor[a, c] * factor[b, c]
+            if a == b:
+                if s < MIN_PIVOT:
+                    return a
+                factor[a, a] = math.sqrt(s)
+            else:
+                factor[a, b] = s / factor[b, b]
+    return size
+
+
+@numba.njit(cache=True, inline="always")
+def _solve_equilibrated(factor, scale, size, rhs, out):
+    """Solve M z = rhs with M = D^-1 L L^T D^-1, i.e. z = D L^-T L^-1 D rhs."""
+    for a in range(size):
+        s = rhs[a] * scale[a]
+        for c in range(a):
+            s -= factor[a, c] * out[c]
+        out[a] = s / factor[a, a]
+    for a in range(size - 1, -1, -1):
+        s = out[a]
+        for c in range(a + 1, size):
+            s -= factor[c, a] * out[c]
+        out[a] = s / factor[a, a]
+    for a in range(size):
+        out[a] *= scale[a]
+
+
+@numba.njit(cache=True, parallel=True)
+def coefficients(positions, offsets, indices, spacing, radius, chunk):
+    """Per-pair gradient and Laplacian coefficients C_ij (Eqs. 16-17), and fit orders."""
+    n, dim = positions.shape
+    terms = dim + dim * (dim + 1) // 2
+    n_pairs = indices.shape[0]
+    gradient = np.zeros((n_pairs, dim))
+    laplacian = np.zeros(n_pairs)
+    order = np.zeros(n, dtype=np.int8)
+    n_chunks = (n + chunk - 1) // chunk
+    for t in numba.prange(n_chunks):
+        moment = np.empty((terms, terms))
+        factor = np.empty((terms, terms))
+        scale = np.empty(terms)
+        basis = np.empty(terms)
+        rhs = np.empty(terms)
+        solution = np.empty((dim + 1, terms))
+        dx = np.empty(dim)
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            # Moment matrix M_i = sum_j w_j^2 P_j P_j^T (scaled by L0 for conditioning).
+            moment[:, :] = 0.0
+            for p in range(offsets[i], offsets[i + 1]):
+                j = indices[p]
+                r2 = 0.0
+                for a in range(dim):
+                    dx[a] = (positions[j, a] - positions[i, a]) / spacing
+                    r2 += dx[a] * dx[a]
+                w = least_squares_weight(math.sqrt(r2) * spacing, radius)
+                _basis(dx, dim, basis)
+                for a in range(terms):
+                    wa = w * w * basis[a]
+                    for b in range(a + 1):
+                        moment[a, b] += wa * basis[b]
+            for a in range(terms):
+                for b in range(a + 1, terms):
+                    moment[a, b] = moment[b, a]
+            valid = _cholesky_equilibrated(moment, scale, factor, terms)
+            if valid == terms:
+                size = terms
+            elif valid >= dim:
+                # First-order fallback: the leading dim x dim block is already factored.
+                size = dim
+            else:
+                order[i] = 0
+                continue
+            order[i] = 2 if size == terms else 1
+            # Rows of M^-1 that give each gradient component and the Laplacian.
+            for a in range(dim + 1):
+                for b in range(size):
+                    rhs[b] = 0.0
+                if a < dim:
+                    rhs[a] = 1.0
+                elif size == terms:
+                    for b in range(dim, 2 * dim):
+                        rhs[b] = 1.0
+                else:
+                    continue
+                _solve_equilibrated(factor, scale, size, rhs, solution[a])
+            for p in range(offsets[i], offsets[i + 1]):
+                j = indices[p]
+                r2 = 0.0
+                for a in range(dim):
+                    dx[a] = (positions[j, a] - positions[i, a]) / spacing
+                    r2 += dx[a] * dx[a]
+                w = least_squares_weight(math.sqrt(r2) * spacing, radius)
+                _basis(dx, dim, basis)
+                for a in range(dim):
+                    s = 0.0
+                    for b in range(size):
+                        s += solution[a, b] * basis[b]
+                    gradient[p, a] = w * w * s / spacing
+                if size == terms:
+                    s = 0.0
+                    for b in range(terms):
+                        s += solution[dim, b] * basis[b]
+                    laplacian[p] = w * w * s / (spacing * spacing)
+    return gradient, laplacian, order
+
+
+@numba.njit(cache=True, parallel=True)
+def apply_gradient(offsets, indices, gradient, values, density):
+    """sum_j f_ij C_ij (v_j - v_i), f_ij = 2/(rho_i + rho_j) (Eq. 18) or 1 (Eq. 16)."""
+    n = offsets.shape[0] - 1
+    dim = gradient.shape[1]
+    out = np.zeros((n, dim))
+    weighted = density.shape[0] > 0
+    for i in numba.prange(n):
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            difference = values[j] - values[i]
+            if weighted:
+                difference *= 2.0 / (density[i] + density[j])
+            for a in range(dim):
+                out[i, a] += gradient[p, a] * difference
+    return out
+
+
+@numba.njit(cache=True, parallel=True)
+def apply_laplacian(offsets, indices, laplacian, values, density):
+    """sum_j f_ij C_ij (v_j - v_i), f_ij = 2/(rho_i + rho_j) (Eq. 19) or 1 (Eq. 17)."""
+    n = offsets.shape[0] - 1
+    out = np.zeros(n)
+    weighted = density.shape[0] > 0
+    for i in numba.prange(n):
+        s = 0.0
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            difference = values[j] - values[i]
+            if weighted:
+                difference *= 2.0 / (density[i] + density[j])
+            s += laplacian[p] * difference
+        out[i] = s
+    return out

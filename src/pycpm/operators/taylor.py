@@ -1,0 +1,124 @@
+"""Taylor-series weighted-least-squares derivatives of CPM (Eqs. 14-19 of Luo & Koh 2017).
+
+For particle i and neighbour j, with P_j the Taylor basis of the offset r_j - r_i
+(Eq. 14) and w_j the least-squares weight, M_i = sum_j w_j^2 P_j P_j^T and the
+per-pair coefficient vector is C_ij = w_j^2 M_i^-1 P_j (Eqs. 15-17). pycpm stores
+only what the solver uses, aligned with the neighbour CSR: the gradient
+coefficients (``dim`` per pair) and the Laplacian coefficient (the sum of the pure
+second-derivative entries). The two-phase forms (Eqs. 18-19) weight each pair by
+2 / (rho_i + rho_j).
+
+Fallback for poor fits. The moment matrix is equilibrated to unit diagonal and
+Cholesky-factored; a pivot below ``MIN_PIVOT`` (1e-6) means the neighbours cannot
+support that Taylor term. Then
+- order 2: all pivots pass, gradient and Laplacian exact for quadratics;
+- order 1: a second-order pivot fails (e.g. neighbours on only two rows), the
+  gradient comes from the linear fit (exact for linear fields) and the Laplacian
+  coefficients are zero;
+- order 0: fewer than ``dim`` independent directions (an isolated particle or
+  colinear neighbours); all coefficients are zero.
+``TaylorCoefficients.fit_order`` records which applies to each particle, so that
+the physics can treat such particles deliberately; no coefficient is ever NaN.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pycpm.neighbors import NeighbourList, find_neighbours
+from pycpm.operators import _taylor_kernels as kernels
+from pycpm.operators.weights import influence_radius
+
+# Particles per task in the parallel coefficient kernel (scratch is allocated per task).
+_CHUNK = 256
+
+MIN_PIVOT = kernels.MIN_PIVOT
+
+
+@dataclass(frozen=True)
+class TaylorCoefficients:
+    """Operator coefficients aligned with a :class:`NeighbourList`."""
+
+    gradient: np.ndarray  # (n_pairs, dim): C_ij for d/dx_a (Eq. 16)
+    laplacian: np.ndarray  # (n_pairs,): sum of C_ij for d2/dx_a2 (Eq. 17)
+    fit_order: np.ndarray  # (n,) int8: 2, 1 or 0, see the module docstring
+
+
+def taylor_coefficients(
+    positions: np.ndarray, neighbours: NeighbourList, particle_spacing: float
+) -> TaylorCoefficients:
+    """Coefficients of every particle's fit from its neighbours at ``positions``."""
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    if positions.shape[0] != neighbours.n_particles:
+        raise ValueError(
+            f"{positions.shape[0]} positions for a neighbour list of {neighbours.n_particles}"
+        )
+    gradient, laplacian, order = kernels.coefficients(
+        positions,
+        neighbours.offsets,
+        neighbours.indices,
+        float(particle_spacing),
+        float(neighbours.influence_radius),
+        _CHUNK,
+    )
+    return TaylorCoefficients(gradient, laplacian, order)
+
+
+_NO_DENSITY = np.empty(0)
+
+
+def gradient(coefficients: TaylorCoefficients, neighbours: NeighbourList, values) -> np.ndarray:
+    """Gradient of a particle field, Eq. (16): sum_j C_ij (f_j - f_i)."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    return kernels.apply_gradient(
+        neighbours.offsets, neighbours.indices, coefficients.gradient, values, _NO_DENSITY
+    )
+
+
+def laplacian(coefficients: TaylorCoefficients, neighbours: NeighbourList, values) -> np.ndarray:
+    """Laplacian of a particle field, Eq. (17) summed over the axes."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    return kernels.apply_laplacian(
+        neighbours.offsets, neighbours.indices, coefficients.laplacian, values, _NO_DENSITY
+    )
+
+
+def two_phase_gradient(
+    coefficients: TaylorCoefficients, neighbours: NeighbourList, values, density
+) -> np.ndarray:
+    """(grad p / rho)_i = sum_j 2/(rho_i + rho_j) C_ij (p_j - p_i), Eq. (18)."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    density = np.ascontiguousarray(density, dtype=np.float64)
+    return kernels.apply_gradient(
+        neighbours.offsets, neighbours.indices, coefficients.gradient, values, density
+    )
+
+
+def two_phase_laplacian(
+    coefficients: TaylorCoefficients, neighbours: NeighbourList, values, density
+) -> np.ndarray:
+    """(div(grad p / rho))_i = sum_j 2/(rho_i + rho_j) C_ij (p_j - p_i), Eq. (19)."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    density = np.ascontiguousarray(density, dtype=np.float64)
+    return kernels.apply_laplacian(
+        neighbours.offsets, neighbours.indices, coefficients.laplacian, values, density
+    )
+
+
+def taylor_derivatives(points, values, particle_spacing: float):
+    """Gradient ``(n, dim)`` and Laplacian ``(n,)`` of ``values`` sampled at ``points``.
+
+    Any point cloud of dimension 2 or 3; the influence radius is 2.1 x spacing.
+    This is the solver's own path: neighbour list, coefficients, application.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] not in (2, 3):
+        raise ValueError(f"points must have shape (n, 2) or (n, 3), got {points.shape}")
+    if values.shape != (points.shape[0],):
+        raise ValueError(f"values must have shape ({points.shape[0]},), got {values.shape}")
+    if not particle_spacing > 0:
+        raise ValueError(f"particle_spacing must be positive, got {particle_spacing}")
+    neighbours = find_neighbours(points, influence_radius(particle_spacing))
+    coefficients = taylor_coefficients(points, neighbours, particle_spacing)
+    return gradient(coefficients, neighbours, values), laplacian(coefficients, neighbours, values)

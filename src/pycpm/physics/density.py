@@ -1,0 +1,29 @@
+"""Particle density (Eq. 6) and mass (Eq. 9) of Luo & Koh (2017)."""
+
+import numpy as np
+
+from pycpm.neighbors import NeighbourList
+from pycpm.physics import _density_kernels as kernels
+
+
+def weight_sums(positions: np.ndarray, neighbours: NeighbourList, compressible: np.ndarray) -> np.ndarray:
+    """sum_j w(r_ij) per particle; w of Eq. (7)/(8), or w2 of Eq. (10) for compressible particles."""
+    return kernels.weight_sums(
+        np.ascontiguousarray(positions, dtype=np.float64),
+        neighbours.offsets,
+        neighbours.indices,
+        np.ascontiguousarray(compressible, dtype=np.bool_),
+        float(neighbours.influence_radius),
+    )
+
+
+def particle_mass(reference_density: np.ndarray, sums: np.ndarray) -> np.ndarray:
+    """Eq. (9): m_i = rho_0i / sum_j w(r_ij) on the initial distribution."""
+    if np.any(sums <= 0.0):
+        raise ValueError(f"{np.count_nonzero(sums <= 0.0)} particles have no neighbour; Eq. (9) needs one")
+    return reference_density / sums
+
+
+def density(mass: np.ndarray, sums: np.ndarray) -> np.ndarray:
+    """Eq. (6): rho_i = m_i sum_j w(r_ij)."""
+    return mass * sums
