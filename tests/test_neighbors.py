@@ -1,0 +1,91 @@
+"""Cell-list neighbour search against brute force and cKDTree."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from pycpm.neighbors import cell_order, find_neighbours
+
+
+def _brute_force(points, radius):
+    difference = points[:, None, :] - points[None, :, :]
+    squared = np.zeros(difference.shape[:2])
+    for a in range(points.shape[1]):  # Same arithmetic as the kernel
+        squared += difference[..., a] * difference[..., a]
+    mask = squared <= radius * radius
+    np.fill_diagonal(mask, False)
+    return [np.flatnonzero(row) for row in mask]
+
+
+def _rows(neighbours):
+    return [neighbours.indices[neighbours.offsets[i] : neighbours.offsets[i + 1]] for i in range(neighbours.n_particles)]
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_random_points_match_brute_force(dim):
+    rng = np.random.default_rng(dim)
+    points = rng.uniform(-1.0, 2.0, (1500 if dim == 2 else 2500, dim))
+    radius = 0.21
+    found = find_neighbours(points, radius)
+    expected = _brute_force(points, radius)
+    for row, reference in zip(_rows(found), expected):
+        np.testing.assert_array_equal(row, reference)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_lattice_matches_kdtree(dim, lattice):
+    _, points = lattice(dim, 12, 0.01, 0.0)
+    radius = 0.021
+    found = find_neighbours(points, radius)
+    tree = cKDTree(points)
+    for i, row in enumerate(_rows(found)):
+        reference = sorted(set(tree.query_ball_point(points[i], radius)) - {i})
+        np.testing.assert_array_equal(row, reference)
+    # Interior node of a square/cubic lattice: 12 neighbours within 2.1 L0 in 2D, 32 in 3D.
+    assert found.counts().max() == {2: 12, 3: 32}[dim]
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_pairs_exactly_at_radius_are_neighbours(dim):
+    radius = 0.25  # A power of two: r^2 and coordinates are exact
+    points = np.zeros((4, dim))
+    points[1, 0] = radius  # Exactly at r_e
+    points[2, 1] = -radius
+    points[3, 0] = radius + 2.0**-30  # Just outside
+    rows = _rows(find_neighbours(points, radius))
+    np.testing.assert_array_equal(rows[0], [1, 2])
+    np.testing.assert_array_equal(rows[3], [1])
+    assert [list(r) for r in rows] == [list(r) for r in _brute_force(points, radius)]
+
+
+def test_rows_are_sorted_and_symmetric():
+    rng = np.random.default_rng(5)
+    points = rng.uniform(0.0, 1.0, (3000, 2))
+    found = find_neighbours(points, 0.05)
+    owners = found.owners()
+    forward = set(zip(owners.tolist(), found.indices.tolist()))
+    assert forward == {(j, i) for i, j in forward}
+    for row in _rows(found):
+        assert np.all(np.diff(row) > 0)
+
+
+def test_cell_order_is_a_permutation_that_preserves_neighbourhoods():
+    rng = np.random.default_rng(7)
+    points = rng.uniform(0.0, 1.0, (2000, 3))
+    order = cell_order(points, 0.1)
+    assert sorted(order.tolist()) == list(range(len(points)))
+    before = find_neighbours(points, 0.1)
+    after = find_neighbours(points[order], 0.1)
+    mapped = {tuple(sorted(order[row].tolist())) for row in _rows(after)}
+    assert mapped == {tuple(row.tolist()) for row in _rows(before)}
+
+
+def test_single_and_separate_particles():
+    found = find_neighbours(np.array([[0.0, 0.0], [10.0, 10.0]]), 0.1)
+    assert found.n_pairs == 0
+    assert found.offsets.tolist() == [0, 0, 0]
+
+
+def test_rejects_nan_positions():
+    with pytest.raises(ValueError, match="NaN"):
+        find_neighbours(np.array([[0.0, np.nan], [1.0, 1.0]]), 0.1)

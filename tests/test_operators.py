@@ -1,0 +1,206 @@
+"""CPM operators (Eqs. 14-19): exactness for quadratics, convergence, fallbacks, two-phase forms."""
+
+import numpy as np
+import pytest
+
+import pycpm
+from pycpm.case import validate_case
+from pycpm.case.builder import build_particles
+from pycpm.neighbors import find_neighbours
+from pycpm.operators import (
+    gradient,
+    influence_radius,
+    laplacian,
+    taylor_coefficients,
+    two_phase_gradient,
+    two_phase_laplacian,
+)
+from pycpm.particles import Kind
+
+SPACING = 0.01
+
+
+def _quadratic(dim, seed=3):
+    """A random quadratic f = c + b.x + x^T A x / 2 with its gradient and Laplacian."""
+    rng = np.random.default_rng(seed)
+    c, b = rng.normal(), rng.normal(size=dim) * 10
+    a = rng.normal(size=(dim, dim)) * 100
+    a = a + a.T
+
+    def field(x):
+        return c + x @ b + 0.5 * np.einsum("ni,ij,nj->n", x, a, x)
+
+    return field, (lambda x: b + x @ a), np.trace(a)
+
+
+def _relative_errors(points, spacing, dim):
+    field, exact_gradient, exact_laplacian = _quadratic(dim)
+    neighbours = find_neighbours(points, influence_radius(spacing))
+    coefficients = taylor_coefficients(points, neighbours, spacing)
+    values = field(points)
+    grad = gradient(coefficients, neighbours, values)
+    lap = laplacian(coefficients, neighbours, values)
+    scale_gradient = np.abs(exact_gradient(points)).max()
+    gradient_error = np.abs(grad - exact_gradient(points)).max(axis=1) / scale_gradient
+    laplacian_error = np.abs(lap - exact_laplacian) / abs(exact_laplacian)
+    return gradient_error, laplacian_error, coefficients.fit_order
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_quadratics_exact_on_perturbed_lattice(dim, seed, lattice):
+    cells = 20 if dim == 2 else 9
+    nodes, points = lattice(dim, cells, SPACING, 0.25, seed=seed)
+    gradient_error, laplacian_error, order = _relative_errors(points, SPACING, dim)
+    # Interior (full neighbourhood) and one-sided (the edges of the cloud, like a free
+    # surface): exact to round-off. Corners of the cloud (a quarter/eighth
+    # neighbourhood) are the worst-conditioned fits that still pass the pivot test.
+    corner = np.sum((nodes == 0) | (nodes == cells), axis=1) == dim
+    corner |= np.all(np.minimum(nodes, cells - nodes) <= 1, axis=1)
+    second_order = order == 2
+    assert second_order[~corner].all()
+    assert gradient_error[second_order & ~corner].max() < 1e-8
+    assert laplacian_error[second_order & ~corner].max() < 1e-8
+    assert gradient_error[second_order].max() < 1e-6
+    assert laplacian_error[second_order].max() < 1e-6
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_quadratics_exact_next_to_walls(dim):
+    """Fluid next to the wall and dummy layers of a container, perturbed by 0.25 L0."""
+    box = [[0.0] * dim, [0.1] * (dim - 1) + [0.08]]
+    spacing = 0.01
+    case = validate_case({
+        "name": "walls", "dimensions": dim, "particle_spacing": spacing, "end_time": 1.0,
+        "gravity": [0.0] * (dim - 1) + [-9.81], "fluids": {"water": {"density": 1000.0, "viscosity": 1e-3}},
+        "regions": [{"fluid": "water", "box": box}], "walls": [{"name": "tank", "box": box}],
+    })
+    particles = build_particles(case)
+    rng = np.random.default_rng(11)
+    points = particles.position.copy()
+    fluid = particles.kind == Kind.FLUID
+    points[fluid] += rng.uniform(-0.25, 0.25, points[fluid].shape) * spacing
+    gradient_error, laplacian_error, order = _relative_errors(points, spacing, dim)
+    assert np.all(order[fluid] == 2)
+    assert gradient_error[fluid].max() < 1e-8
+    assert laplacian_error[fluid].max() < 1e-8
+
+
+def _smooth_field_errors(dim, cells, perturbation):
+    spacing = 1.0 / cells
+    rng = np.random.default_rng(cells)
+    axis = np.arange(-3, cells + 4)
+    nodes = np.stack(np.meshgrid(*[axis] * dim, indexing="ij"), axis=-1).reshape(-1, dim)
+    points = (nodes + rng.uniform(-perturbation, perturbation, nodes.shape)) * spacing
+    k = np.pi
+    waves = [np.sin, np.cos, np.cos][:dim]
+    slopes = [np.cos, lambda x: -np.sin(x), lambda x: -np.sin(x)][:dim]
+    parts = [w(k * points[:, a]) for a, w in enumerate(waves)]
+    values = np.prod(parts, axis=0)
+    exact_gradient = np.stack(
+        [k * slopes[a](k * points[:, a]) * np.prod([parts[b] for b in range(dim) if b != a], axis=0) for a in range(dim)],
+        axis=1,
+    )
+    exact_laplacian = -dim * k * k * values
+    grad, lap = pycpm.taylor_derivatives(points, values, spacing)
+    inside = np.all((nodes >= 0) & (nodes <= cells), axis=1)
+    rms = lambda e: np.sqrt(np.mean(e[inside] ** 2))  # noqa: E731
+    return rms(np.linalg.norm(grad - exact_gradient, axis=1)), rms(lap - exact_laplacian)
+
+
+def _orders(dim, resolutions, perturbation):
+    errors = np.array([_smooth_field_errors(dim, n, perturbation) for n in resolutions])
+    return -np.diff(np.log(errors), axis=0) / np.diff(np.log(resolutions))[:, None]
+
+
+def test_convergence_orders_2d():
+    # Measured: gradient 2.00 (regular and perturbed by 0.25 L0); Laplacian 2.00 on the
+    # regular lattice (symmetric stencils cancel the third-order term) and 1.10 on the
+    # perturbed one (first order, the expected order of a quadratic fit's second derivative).
+    regular = _orders(2, [20, 40, 80], 0.0)[-1]
+    perturbed = _orders(2, [20, 40, 80], 0.25)[-1]
+    assert regular[0] == pytest.approx(2.0, abs=0.05)
+    assert regular[1] == pytest.approx(2.0, abs=0.05)
+    assert perturbed[0] == pytest.approx(2.0, abs=0.1)
+    assert perturbed[1] == pytest.approx(1.0, abs=0.2)
+
+
+def test_convergence_orders_3d():
+    # Measured: gradient 1.99 and 1.99, Laplacian 2.01 (regular) and 1.65 (perturbed,
+    # still approaching first order at 24 cells per unit length).
+    regular = _orders(3, [6, 12, 24], 0.0)[-1]
+    perturbed = _orders(3, [6, 12, 24], 0.25)[-1]
+    assert regular[0] == pytest.approx(2.0, abs=0.05)
+    assert regular[1] == pytest.approx(2.0, abs=0.05)
+    assert perturbed[0] == pytest.approx(2.0, abs=0.1)
+    assert 1.0 <= perturbed[1] <= 2.0
+
+
+def test_fallbacks_never_give_nan():
+    spacing = 0.01
+    points = np.array([
+        [0.0, 0.0], [0.01, 0.0], [0.02, 0.0],  # Colinear: no second direction
+        [1.0, 1.0],  # Isolated
+        [2.0, 2.0], [2.01, 2.0], [2.0, 2.01],  # Three points: a linear fit, no second order
+    ])
+    neighbours = find_neighbours(points, influence_radius(spacing))
+    coefficients = taylor_coefficients(points, neighbours, spacing)
+    assert coefficients.fit_order.tolist() == [0, 0, 0, 0, 1, 1, 1]
+    assert np.all(np.isfinite(coefficients.gradient)) and np.all(np.isfinite(coefficients.laplacian))
+    values = 3.0 * points[:, 0] - 2.0 * points[:, 1]
+    grad = gradient(coefficients, neighbours, values)
+    np.testing.assert_allclose(grad[4:], [[3.0, -2.0]] * 3, rtol=1e-10)
+    assert np.all(grad[:4] == 0.0)
+    assert np.all(laplacian(coefficients, neighbours, values)[4:] == 0.0)
+
+
+def test_two_rows_of_neighbours_fall_back_to_first_order():
+    # Two rows of particles: y-derivatives of first and second order cannot be separated.
+    spacing = 0.01
+    x = np.arange(10) * spacing
+    points = np.concatenate([np.stack([x, np.zeros(10)], 1), np.stack([x, np.full(10, spacing)], 1)])
+    neighbours = find_neighbours(points, influence_radius(spacing))
+    coefficients = taylor_coefficients(points, neighbours, spacing)
+    assert set(coefficients.fit_order.tolist()) == {1}
+    grad = gradient(coefficients, neighbours, 2.0 * points[:, 0] + 5.0 * points[:, 1])
+    np.testing.assert_allclose(grad, [[2.0, 5.0]] * len(points), rtol=1e-9)
+
+
+def test_two_phase_forms(lattice):
+    _, points = lattice(2, 12, SPACING, 0.2, seed=4)
+    neighbours = find_neighbours(points, influence_radius(SPACING))
+    coefficients = taylor_coefficients(points, neighbours, SPACING)
+    pressure = np.sin(40 * points[:, 0]) + points[:, 1] ** 2
+    # Uniform density: Eqs. (18)-(19) reduce to Eqs. (16)-(17) divided by rho.
+    uniform = np.full(len(points), 1000.0)
+    np.testing.assert_allclose(
+        two_phase_gradient(coefficients, neighbours, pressure, uniform),
+        gradient(coefficients, neighbours, pressure) / 1000.0, rtol=1e-12, atol=1e-15,
+    )
+    np.testing.assert_allclose(
+        two_phase_laplacian(coefficients, neighbours, pressure, uniform),
+        laplacian(coefficients, neighbours, pressure) / 1000.0, rtol=1e-12, atol=1e-12,
+    )
+    # Density jump (water below y = 0.06, air above): each pair weighted by 2/(rho_i + rho_j).
+    density = np.where(points[:, 1] < 0.06, 1000.0, 1.204)
+    owners = neighbours.owners()
+    pair = 2.0 / (density[owners] + density[neighbours.indices])
+    difference = pressure[neighbours.indices] - pressure[owners]
+    expected_gradient = np.zeros((len(points), 2))
+    np.add.at(expected_gradient, owners, (pair * difference)[:, None] * coefficients.gradient)
+    expected_laplacian = np.bincount(owners, pair * difference * coefficients.laplacian, minlength=len(points))
+    np.testing.assert_allclose(
+        two_phase_gradient(coefficients, neighbours, pressure, density), expected_gradient, rtol=1e-10, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        two_phase_laplacian(coefficients, neighbours, pressure, density), expected_laplacian, rtol=1e-10, atol=1e-9
+    )
+
+
+def test_taylor_derivatives_checks_input():
+    with pytest.raises(ValueError, match="shape"):
+        pycpm.taylor_derivatives(np.zeros((5, 4)), np.zeros(5), 0.1)
+    with pytest.raises(ValueError, match="values"):
+        pycpm.taylor_derivatives(np.zeros((5, 2)), np.zeros(4), 0.1)
+    with pytest.raises(ValueError, match="spacing"):
+        pycpm.taylor_derivatives(np.zeros((5, 2)), np.zeros(5), 0.0)
