@@ -6,7 +6,7 @@ from scipy.spatial import cKDTree
 from pycpm.case.errors import CaseError
 from pycpm.case.fill import fill_regions
 from pycpm.case.schema import Case
-from pycpm.case.walls import MIN_SEPARATION, build_wall
+from pycpm.case.walls import MIN_SEPARATION, build_wall, surface_distance
 from pycpm.neighbors import cell_order, find_neighbours
 from pycpm.operators.weights import influence_radius
 from pycpm.particles import Kind, ParticleSet
@@ -34,7 +34,10 @@ def build_particles(case: Case) -> ParticleSet:
     if case.walls:
         solid = np.concatenate(positions)
         solid_normal = np.concatenate(normals)
-        fluid_position, fluid_index = _outside_walls(fluid_position, fluid_index, solid, solid_normal, spacing)
+        keep = _clear_of_walls(fluid_position, solid, solid_normal, spacing)
+        for wall in case.walls:
+            keep &= surface_distance(wall, fluid_position, dim) >= MIN_SEPARATION * spacing * (1.0 - 1e-9)
+        fluid_position, fluid_index = fluid_position[keep], fluid_index[keep]
     if len(fluid_position) == 0:
         raise CaseError("regions", [r.model_dump(exclude_none=True) for r in case.regions],
                         "hold no fluid particle inside the walls; check the boxes against particle_spacing")
@@ -78,15 +81,11 @@ def build_particles(case: Case) -> ParticleSet:
     return particles
 
 
-def _outside_walls(position, fluid, solid, solid_normal, spacing):
-    """Drop fluid nodes closer than L0/2 to a wall or dummy particle, or on a wall's solid side."""
-    tree = cKDTree(solid)
-    distance, nearest = tree.query(position)
-    too_close = distance < MIN_SEPARATION * spacing * (1.0 - 1e-9)
+def _clear_of_walls(position, solid, solid_normal, spacing) -> np.ndarray:
+    """Fluid nodes at least L0/2 from every wall and dummy particle and not on a wall's solid side."""
+    distance, _ = cKDTree(solid).query(position)
     is_wall = np.linalg.norm(solid_normal, axis=1) > 0
-    wall_tree = cKDTree(solid[is_wall])
-    _, nearest_wall = wall_tree.query(position)
-    wall_position, wall_normal = solid[is_wall][nearest_wall], solid_normal[is_wall][nearest_wall]
+    _, nearest = cKDTree(solid[is_wall]).query(position)
+    wall_position, wall_normal = solid[is_wall][nearest], solid_normal[is_wall][nearest]
     solid_side = np.einsum("pd,pd->p", position - wall_position, wall_normal) > 0.0
-    keep = ~(too_close | solid_side)
-    return position[keep], fluid[keep]
+    return (distance >= MIN_SEPARATION * spacing * (1.0 - 1e-9)) & ~solid_side

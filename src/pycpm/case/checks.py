@@ -14,10 +14,6 @@ def check_case(case: Case, base_directory: Path) -> None:
     three_d_key = "is a 3D key; this case has dimensions = 2"
     _check_length("gravity", case.gravity, dim)
 
-    for name, fluid in case.fluids.items():
-        if not fluid.compressible and "gamma" in fluid.model_fields_set:
-            raise CaseError(f"fluids.{name}.gamma", fluid.gamma, "applies only with compressible = true")
-
     for i, region in enumerate(case.regions):
         key = f"regions[{i}]"
         if region.fluid not in case.fluids:
@@ -117,7 +113,7 @@ def _check_rotation(key: str, motion: Rotation, dim: int) -> None:
 
 def _check_length(key: str, vector, length: int) -> None:
     if len(vector) != length:
-        raise CaseError(key, vector, f"must have {length} components")
+        raise CaseError(key, vector, f"must have {length} component{'s' if length != 1 else ''}")
 
 
 def _check_box(key: str, box, dim: int) -> None:

@@ -17,5 +17,7 @@ class CaseError(Exception):
 
 
 def _show(value) -> str:
+    if value is None:
+        return "(not given)"
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."

@@ -30,7 +30,7 @@ class Fluid(_Strict):
     density: float = Field(gt=0.0, description="Reference density rho_0 [kg/m^3]")
     viscosity: float = Field(ge=0.0, description="Dynamic viscosity mu [Pa s]")
     compressible: bool = Field(False, description="Polytropic gas (Eqs. 20-21) instead of incompressible")
-    gamma: float = Field(1.4, ge=1.0, description="Polytropic exponent of a compressible fluid")
+    gamma: float = Field(1.4, ge=1.0, description="Polytropic exponent (Eq. 20); used only when compressible")
 
 
 class Region(_Strict):

@@ -32,6 +32,29 @@ def build_wall(wall: Wall, spacing: float, dim: int) -> WallParticles:
     return _polyline(np.asarray(wall.polyline, float), spacing)
 
 
+def surface_distance(wall: Wall, points: np.ndarray, dim: int) -> np.ndarray:
+    """Distance from points to the wall's surface: its closed faces, or its polyline."""
+    if wall.polyline is not None:
+        distance, _, _ = _nearest_on_polyline(points, np.asarray(wall.polyline, float))
+        return distance
+    low, high = np.asarray(wall.box, float)
+    open_faces = _open_faces(set(wall.open), dim)
+    distance = np.full(len(points), np.inf)
+    for a in range(dim):
+        others = [b for b in range(dim) if b != a]
+        excess = np.maximum(0.0, np.maximum(low[others] - points[:, others], points[:, others] - high[others]))
+        along = np.sum(excess**2, axis=1)
+        for side, plane in (("-", low[a]), ("+", high[a])):
+            if f"{'xyz'[a]}{side}" not in open_faces:
+                distance = np.minimum(distance, np.sqrt(along + (points[:, a] - plane) ** 2))
+    return distance
+
+
+def _open_faces(faces: set, dim: int) -> set:
+    vertical = "xyz"[dim - 1]
+    return {f"{vertical}+" if face == "top" else face for face in faces}
+
+
 def _box_container(box: np.ndarray, open_faces: set, spacing: float, dim: int) -> WallParticles:
     """Wall and dummy particles of a box container on a lattice aligned with its faces.
 
@@ -39,8 +62,7 @@ def _box_container(box: np.ndarray, open_faces: set, spacing: float, dim: int) -
     spacing along it is within L0/2 / n of L0 and the corners lie on nodes.
     Lattice indices run from -2 to n + 2: index 0 and n are the faces.
     """
-    vertical = "xyz"[dim - 1]
-    open_faces = {f"{vertical}+" if face == "top" else face for face in open_faces}
+    open_faces = _open_faces(open_faces, dim)
     length = box[1] - box[0]
     intervals = np.maximum(1, np.rint(length / spacing)).astype(np.int64)
     step = length / intervals
@@ -124,10 +146,9 @@ def _polyline(vertices: np.ndarray, spacing: float) -> WallParticles:
     return WallParticles(wall_position, normal, dummy_position, nearest.astype(np.int64))
 
 
-def _on_solid_side(points, vertices, segment_normal, vertex_normal, spacing) -> np.ndarray:
-    """Points on the right of the polyline, at least MIN_SEPARATION L0 from it."""
-    start, end = vertices[:-1], vertices[1:]
-    direction = end - start
+def _nearest_on_polyline(points, vertices):
+    """Distance to the polyline, nearest segment, and parameter of the foot on it."""
+    start, direction = vertices[:-1], np.diff(vertices, axis=0)
     t = np.einsum("psd,sd->ps", points[:, None, :] - start[None], direction) / np.einsum(
         "sd,sd->s", direction, direction
     )
@@ -136,14 +157,20 @@ def _on_solid_side(points, vertices, segment_normal, vertex_normal, spacing) -> 
     distance = np.linalg.norm(points[:, None, :] - foot, axis=2)
     nearest = np.argmin(distance, axis=1)
     rows = np.arange(len(points))
-    t_nearest = t[rows, nearest]
+    return distance[rows, nearest], nearest, t[rows, nearest]
+
+
+def _on_solid_side(points, vertices, segment_normal, vertex_normal, spacing) -> np.ndarray:
+    """Points on the right of the polyline, at least MIN_SEPARATION L0 from it."""
+    distance, nearest, t = _nearest_on_polyline(points, vertices)
+    foot = vertices[nearest] + t[:, None] * (vertices[nearest + 1] - vertices[nearest])
     # Where the foot is a vertex, the side is judged by that vertex's mean normal.
     side_normal = segment_normal[nearest].copy()
-    at_start, at_end = t_nearest <= 0.0, t_nearest >= 1.0
+    at_start, at_end = t <= 0.0, t >= 1.0
     side_normal[at_start] = vertex_normal[nearest[at_start]]
     side_normal[at_end] = vertex_normal[nearest[at_end] + 1]
-    signed = np.einsum("pd,pd->p", points - foot[rows, nearest], side_normal)
-    return (signed > 0.0) & (distance[rows, nearest] >= MIN_SEPARATION * spacing * (1.0 - 1e-9))
+    signed = np.einsum("pd,pd->p", points - foot, side_normal)
+    return (signed > 0.0) & (distance >= MIN_SEPARATION * spacing * (1.0 - 1e-9))
 
 
 def _thin(candidates: np.ndarray, accepted: np.ndarray, separation: float) -> np.ndarray:

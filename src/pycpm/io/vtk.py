@@ -33,7 +33,7 @@ class SnapshotWriter:
         temporary = self.directory / ".particles.tmp"
         group = VtkGroup(str(temporary))
         for name, time in self.written:
-            group.addFile(filepath=name, sim_time=time)
+            group.addFile(filepath=str((self.directory / name).resolve()), sim_time=time)
         group.save()
         os.replace(f"{temporary}.pvd", self.directory / "particles.pvd")
 

@@ -1,0 +1,103 @@
+"""The command line and the output folder of `pycpm run` (initial state)."""
+
+import json
+import tomllib
+import xml.etree.ElementTree as ElementTree
+
+import matplotlib.image
+import pytest
+
+from pycpm.case import builtin_cases, load_case, resolved_toml, validate_case
+from pycpm.case.builder import build_particles
+from pycpm.cli import main
+
+
+def test_cases_lists_builtin_cases(capsys):
+    assert main(["cases"]) == 0
+    out = capsys.readouterr().out
+    for name in ("dam-break", "hydrostatic"):
+        assert name in out
+
+
+@pytest.mark.parametrize("name", sorted(builtin_cases()))
+def test_every_builtin_case_builds_at_coarse_resolution(name):
+    loaded = load_case(name, ["particle_spacing=0.01"])
+    particles = build_particles(loaded.case)
+    assert particles.count(0) > 0
+
+
+def test_run_writes_the_output_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "dam-break", "--out", str(out), "--set", "particle_spacing=0.01", "--threads", "1"]) == 0
+    resolved = tomllib.loads((out / "case.toml").read_text())
+    assert resolved["particle_spacing"] == 0.01
+    assert resolved["atmospheric_pressure"] == 101300.0  # Defaults are filled in
+    assert resolved["time_step"]["cfl"] == 0.2
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["particles"]["fluid"] == 10 * 20
+    assert summary["status"] == "initialised"
+    index = ElementTree.parse(out / "snapshots" / "particles.pvd").getroot()
+    files = [d.get("file") for d in index.iter("DataSet")]
+    assert files == ["particles_000000.vtu"]
+    grid = ElementTree.parse(out / "snapshots" / files[0]).getroot()
+    piece = next(grid.iter("Piece"))
+    assert int(piece.get("NumberOfPoints")) == sum(summary["particles"].values())
+    names = {a.get("Name") for a in grid.iter("DataArray")}
+    assert {"pressure", "velocity", "density", "kind"} <= names
+    image = matplotlib.image.imread(out / "particles.png")
+    assert image.shape[0] > 100 and image.shape[1] > 100
+    assert not list(out.rglob("*.tmp*"))  # No temporary file left behind
+
+
+def test_resolved_case_loads_back_to_the_same_case(tmp_path):
+    loaded = load_case("dam-break", ["end_time=0.25", "probes.P_far_wall.position=[0.4, 0.02]"])
+    path = tmp_path / "case.toml"
+    path.write_text(resolved_toml(loaded.case))
+    again = load_case(path)
+    assert again.case == loaded.case
+    assert again.case.end_time == 0.25
+    assert next(p for p in again.case.probes if p.name == "P_far_wall").position == [0.4, 0.02]
+
+
+def test_overrides_by_name_index_and_alias():
+    case = load_case(
+        "dam-break",
+        ["probe.front.name=surge", "regions.0.box=[[0.0, 0.0], [0.05, 0.1]]", "walls.tank.open=['top', 'x+']",
+         "description=quick"],
+    ).case
+    assert case.probes[0].name == "surge"
+    assert case.regions[0].box == [[0.0, 0.0], [0.05, 0.1]]
+    assert case.walls[0].open == ["top", "x+"]
+    assert case.description == "quick"
+
+
+def test_case_accepts_every_documented_example_key():
+    """The example of the core issue's case file, all keys at once, 2D and its 3D analogue."""
+    example = {
+        "name": "dam-break", "dimensions": 2, "particle_spacing": 0.005, "end_time": 1.0,
+        "gravity": [0.0, -9.81], "atmospheric_pressure": 101300.0,
+        "time_step": {"cfl": 0.2, "max": 0.001},
+        "fluids": {"water": {"density": 1000.0, "viscosity": 0.001},
+                   "air": {"density": 1.204, "viscosity": 1.983e-5, "compressible": True, "gamma": 1.4}},
+        "regions": [{"fluid": "water", "box": [[0.0, 0.0], [0.146, 0.292]]},
+                    {"fluid": "water", "polygon": [[0, 0], [0.8, 0], [0.8, 0.205], [0, 0.195]]}],
+        "walls": [{"name": "tank", "box": [[0.0, 0.0], [0.584, 0.4]], "open": ["y+"], "motion": "shake"},
+                  {"name": "slope", "polyline": [[0.3, 0.0], [0.5, 0.1]]}],
+        "motions": {"shake": {"type": "translation", "axis": "x", "amplitude": 0.002, "omega": 5.0,
+                              "phase": 0.0, "start": 0.0, "stop": 1.25}},
+        "probes": [{"name": "P1", "type": "pressure", "position": [0.584, 0.016]},
+                   {"name": "G1", "type": "elevation", "position": [0.3]},
+                   {"name": "F", "type": "front"}],
+        "output": {"probe_interval": 0.001, "snapshot_interval": 0.02},
+    }
+    assert validate_case(example).dimensions == 2
+    three = example | {
+        "dimensions": 3, "gravity": [0.0, 0.0, -9.81],
+        "regions": [{"fluid": "water", "box": [[0.0, 0.0, 0.0], [0.1, 0.1, 0.1]]}],
+        "walls": [{"name": "tank", "box": [[0.0, 0.0, 0.0], [0.5, 0.3, 0.4]], "open": ["z+"], "motion": "roll"}],
+        "motions": {"roll": {"type": "rotation", "pivot": [0.25, 0.15, 0.0],
+                             "roll": {"amplitude": 3.0, "omega": 5.969}, "pitch": {"amplitude": 3.0, "omega": 5.969}}},
+        "probes": [{"name": "P1", "type": "pressure", "position": [0.5, 0.15, 0.05], "wall": "tank"},
+                   {"name": "G1", "type": "elevation", "position": [0.1, 0.1]}],
+    }
+    assert validate_case(three).dimensions == 3
