@@ -5,11 +5,27 @@ import tomllib
 import xml.etree.ElementTree as ElementTree
 
 import matplotlib.image
+import numpy as np
 import pytest
 
 from pycpm.case import builtin_cases, load_case, resolved_toml, validate_case
 from pycpm.case.builder import build_particles
 from pycpm.cli import main
+
+
+def _read_vtu(path):
+    """The arrays of a VTK XML file with raw appended data (UInt64 headers), by name."""
+    raw = path.read_bytes()
+    head, _, appended = raw.partition(b'<AppendedData encoding="raw">')
+    data = appended[appended.index(b"_") + 1 :]
+    header = ElementTree.fromstring(head.decode() + "</VTKFile>")
+    types = {"Float64": np.float64, "Int32": np.int32, "UInt8": np.uint8}
+    arrays = {}
+    for array in header.iter("DataArray"):
+        start = int(array.get("offset"))
+        size = int(np.frombuffer(data[start : start + 8], np.uint64)[0])
+        arrays[array.get("Name")] = np.frombuffer(data[start + 8 : start + 8 + size], types[array.get("type")])
+    return arrays
 
 
 def test_cases_lists_builtin_cases(capsys):
@@ -39,11 +55,12 @@ def test_run_writes_the_output_folder(tmp_path, capsys):
     index = ElementTree.parse(out / "snapshots" / "particles.pvd").getroot()
     files = [d.get("file") for d in index.iter("DataSet")]
     assert files == ["particles_000000.vtu"]
-    grid = ElementTree.parse(out / "snapshots" / files[0]).getroot()
-    piece = next(grid.iter("Piece"))
-    assert int(piece.get("NumberOfPoints")) == sum(summary["particles"].values())
-    names = {a.get("Name") for a in grid.iter("DataArray")}
-    assert {"pressure", "velocity", "density", "kind"} <= names
+    arrays = _read_vtu(out / "snapshots" / files[0])
+    n = sum(summary["particles"].values())
+    assert arrays["points"].shape == (n * 3,)
+    assert {"pressure", "velocity", "density", "kind"} <= set(arrays)
+    assert np.all(arrays["pressure"] == 0.0)  # Gauge pressure at rest, before any step
+    np.testing.assert_allclose(arrays["density"], 1000.0)
     image = matplotlib.image.imread(out / "particles.png")
     assert image.shape[0] > 100 and image.shape[1] > 100
     assert not list(out.rglob("*.tmp*"))  # No temporary file left behind
