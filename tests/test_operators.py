@@ -8,12 +8,14 @@ from pycpm.case import validate_case
 from pycpm.case.builder import build_particles
 from pycpm.neighbors import find_neighbours
 from pycpm.operators import (
+    divergence,
     gradient,
     influence_radius,
     laplacian,
     taylor_coefficients,
     two_phase_gradient,
     two_phase_laplacian,
+    vector_laplacian,
 )
 from pycpm.particles import Kind
 
@@ -204,3 +206,36 @@ def test_taylor_derivatives_checks_input():
         pycpm.taylor_derivatives(np.zeros((5, 2)), np.zeros(4), 0.1)
     with pytest.raises(ValueError, match="spacing"):
         pycpm.taylor_derivatives(np.zeros((5, 2)), np.zeros(5), 0.0)
+
+
+def test_excluded_pairs_leave_the_fit(lattice):
+    _, points = lattice(2, 10, SPACING, 0.2, seed=8)
+    neighbours = find_neighbours(points, influence_radius(SPACING))
+    owners = neighbours.owners()
+    # Leave out every neighbour above its particle: a one-sided fit that stays exact.
+    include = points[neighbours.indices, 1] <= points[owners, 1] + 1e-12
+    coefficients = taylor_coefficients(points, neighbours, SPACING, include)
+    assert np.all(coefficients.gradient[~include] == 0.0) and np.all(coefficients.laplacian[~include] == 0.0)
+    field, exact_gradient, exact_laplacian = _quadratic(2)
+    values = field(points)
+    lower_rows = points[:, 1] > 3 * SPACING
+    full = coefficients.fit_order == 2
+    grad = gradient(coefficients, neighbours, values)
+    np.testing.assert_allclose(grad[full & lower_rows], exact_gradient(points)[full & lower_rows], rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(laplacian(coefficients, neighbours, values)[full & lower_rows], exact_laplacian, rtol=1e-7)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_divergence_and_vector_laplacian_exact_for_quadratic_fields(dim, lattice):
+    cells = 12 if dim == 2 else 7
+    nodes, points = lattice(dim, cells, SPACING, 0.25, seed=2)
+    neighbours = find_neighbours(points, influence_radius(SPACING))
+    coefficients = taylor_coefficients(points, neighbours, SPACING)
+    fields = [_quadratic(dim, seed=s) for s in range(dim)]
+    vectors = np.stack([f(points) for f, _, _ in fields], axis=1)
+    interior = np.all((nodes >= 2) & (nodes <= cells - 2), axis=1)
+    exact_divergence = sum(g(points)[:, a] for a, (_, g, _) in enumerate(fields))
+    np.testing.assert_allclose(divergence(coefficients, neighbours, vectors)[interior], exact_divergence[interior],
+                               rtol=1e-8, atol=1e-8 * np.abs(exact_divergence).max())
+    np.testing.assert_allclose(vector_laplacian(coefficients, neighbours, vectors)[interior],
+                               np.tile([lap for _, _, lap in fields], (interior.sum(), 1)), rtol=1e-8)

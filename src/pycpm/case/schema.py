@@ -105,6 +105,21 @@ class Output(_Strict):
     directory: str | None = Field(None, description="Output folder; --out overrides it")
 
 
+class Numerics(_Strict):
+    linear_solver: str = Field("auto", description="PPE solver: auto, pardiso, superlu, gmres")
+    pressure_source: Literal["mixed", "density"] = Field(
+        "mixed", description="PPE source: div(v*) plus a density-error term (mixed), or Eq. (5)'s density alone"
+    )
+    density_relaxation: float = Field(
+        0.05, ge=0.0, le=1.0, description="Weight alpha of the density-error term of the mixed source"
+    )
+    collision_distance: float = Field(
+        0.5, ge=0.0, lt=1.0, description="Collision model distance in units of L0; 0 switches it off"
+    )
+    collision_restitution: float = Field(0.2, ge=0.0, le=1.0, description="Restitution of the collision model")
+    reorder_interval: int = Field(20, ge=1, description="Steps between reorderings of the particles by cell")
+
+
 class Case(_Strict):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
     description: str = Field("", description="One line shown by `pycpm cases`")
@@ -120,3 +135,4 @@ class Case(_Strict):
     motions: dict[str, Motion] = Field(default_factory=dict)
     probes: list[Probe] = Field(default_factory=list)
     output: Output = Field(default_factory=Output)
+    numerics: Numerics = Field(default_factory=Numerics)

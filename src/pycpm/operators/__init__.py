@@ -3,12 +3,14 @@ derivatives (Eqs. 14-19 of Luo & Koh 2017)."""
 
 from pycpm.operators.taylor import (
     TaylorCoefficients,
+    divergence,
     gradient,
     laplacian,
     taylor_coefficients,
     taylor_derivatives,
     two_phase_gradient,
     two_phase_laplacian,
+    vector_laplacian,
 )
 from pycpm.operators.weights import (
     density_weight,
@@ -19,6 +21,7 @@ from pycpm.operators.weights import (
 __all__ = [
     "TaylorCoefficients",
     "compressible_weight",
+    "divergence",
     "density_weight",
     "gradient",
     "influence_radius",
@@ -27,4 +30,5 @@ __all__ = [
     "taylor_derivatives",
     "two_phase_gradient",
     "two_phase_laplacian",
+    "vector_laplacian",
 ]

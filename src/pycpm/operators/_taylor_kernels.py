@@ -84,11 +84,16 @@ def _solve_equilibrated(factor, scale, size, rhs, out):
 
 
 @numba.njit(cache=True, parallel=True)
-def coefficients(positions, offsets, indices, spacing, radius, chunk):
-    """Per-pair gradient and Laplacian coefficients C_ij (Eqs. 16-17), and fit orders."""
+def coefficients(positions, offsets, indices, include, spacing, radius, chunk):
+    """Per-pair gradient and Laplacian coefficients C_ij (Eqs. 16-17), and fit orders.
+
+    Pairs with ``include[p]`` false (when ``include`` is not empty) take no part in
+    the fit and get zero coefficients.
+    """
     n, dim = positions.shape
     terms = dim + dim * (dim + 1) // 2
     n_pairs = indices.shape[0]
+    masked = include.shape[0] > 0
     gradient = np.zeros((n_pairs, dim))
     laplacian = np.zeros(n_pairs)
     order = np.zeros(n, dtype=np.int8)
@@ -105,6 +110,8 @@ def coefficients(positions, offsets, indices, spacing, radius, chunk):
             # Moment matrix M_i = sum_j w_j^2 P_j P_j^T (scaled by L0 for conditioning).
             moment[:, :] = 0.0
             for p in range(offsets[i], offsets[i + 1]):
+                if masked and not include[p]:
+                    continue
                 j = indices[p]
                 r2 = 0.0
                 for a in range(dim):
@@ -142,6 +149,8 @@ def coefficients(positions, offsets, indices, spacing, radius, chunk):
                     continue
                 _solve_equilibrated(factor, scale, size, rhs, solution[a])
             for p in range(offsets[i], offsets[i + 1]):
+                if masked and not include[p]:
+                    continue
                 j = indices[p]
                 r2 = 0.0
                 for a in range(dim):
@@ -195,4 +204,33 @@ def apply_laplacian(offsets, indices, laplacian, values, density):
                 difference *= 2.0 / (density[i] + density[j])
             s += laplacian[p] * difference
         out[i] = s
+    return out
+
+
+@numba.njit(cache=True, parallel=True)
+def apply_divergence(offsets, indices, gradient, vectors):
+    """sum_j sum_a C_ij[a] (v_j[a] - v_i[a]): the divergence from the Eq. (16) coefficients."""
+    n = offsets.shape[0] - 1
+    dim = gradient.shape[1]
+    out = np.zeros(n)
+    for i in numba.prange(n):
+        s = 0.0
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            for a in range(dim):
+                s += gradient[p, a] * (vectors[j, a] - vectors[i, a])
+        out[i] = s
+    return out
+
+
+@numba.njit(cache=True, parallel=True)
+def apply_vector_laplacian(offsets, indices, laplacian, vectors):
+    """Laplacian of each component of a vector field (Eq. 17)."""
+    n, dim = vectors.shape
+    out = np.zeros((n, dim))
+    for i in numba.prange(n):
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            for a in range(dim):
+                out[i, a] += laplacian[p] * (vectors[j, a] - vectors[i, a])
     return out

@@ -34,6 +34,9 @@ _CHUNK = 256
 
 MIN_PIVOT = kernels.MIN_PIVOT
 
+_NO_DENSITY = np.empty(0)
+_ALL_PAIRS = np.empty(0, dtype=np.bool_)
+
 
 @dataclass(frozen=True)
 class TaylorCoefficients:
@@ -45,26 +48,36 @@ class TaylorCoefficients:
 
 
 def taylor_coefficients(
-    positions: np.ndarray, neighbours: NeighbourList, particle_spacing: float
+    positions: np.ndarray,
+    neighbours: NeighbourList,
+    particle_spacing: float,
+    include: np.ndarray | None = None,
 ) -> TaylorCoefficients:
-    """Coefficients of every particle's fit from its neighbours at ``positions``."""
+    """Coefficients of every particle's fit from its neighbours at ``positions``.
+
+    ``include`` (one flag per pair of the neighbour list) leaves pairs out of the
+    fit; their coefficients are zero. The time step uses it to keep dry wall
+    particles out of the stencils of wetted particles.
+    """
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     if positions.shape[0] != neighbours.n_particles:
         raise ValueError(
             f"{positions.shape[0]} positions for a neighbour list of {neighbours.n_particles}"
         )
+    if include is None:
+        include = _ALL_PAIRS
+    elif include.shape != (neighbours.n_pairs,):
+        raise ValueError(f"include has shape {include.shape}, expected ({neighbours.n_pairs},)")
     gradient, laplacian, order = kernels.coefficients(
         positions,
         neighbours.offsets,
         neighbours.indices,
+        np.ascontiguousarray(include, dtype=np.bool_),
         float(particle_spacing),
         float(neighbours.influence_radius),
         _CHUNK,
     )
     return TaylorCoefficients(gradient, laplacian, order)
-
-
-_NO_DENSITY = np.empty(0)
 
 
 def gradient(coefficients: TaylorCoefficients, neighbours: NeighbourList, values) -> np.ndarray:
@@ -81,6 +94,18 @@ def laplacian(coefficients: TaylorCoefficients, neighbours: NeighbourList, value
     return kernels.apply_laplacian(
         neighbours.offsets, neighbours.indices, coefficients.laplacian, values, _NO_DENSITY
     )
+
+
+def divergence(coefficients: TaylorCoefficients, neighbours: NeighbourList, vectors) -> np.ndarray:
+    """Divergence of a vector field ``(n, dim)``: the trace of its Eq. (16) gradient."""
+    vectors = np.ascontiguousarray(vectors, dtype=np.float64)
+    return kernels.apply_divergence(neighbours.offsets, neighbours.indices, coefficients.gradient, vectors)
+
+
+def vector_laplacian(coefficients: TaylorCoefficients, neighbours: NeighbourList, vectors) -> np.ndarray:
+    """Laplacian of every component of a vector field ``(n, dim)``."""
+    vectors = np.ascontiguousarray(vectors, dtype=np.float64)
+    return kernels.apply_vector_laplacian(neighbours.offsets, neighbours.indices, coefficients.laplacian, vectors)
 
 
 def two_phase_gradient(

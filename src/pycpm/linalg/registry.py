@@ -1,0 +1,80 @@
+"""The solver registry: each solver is a class registered by name; optional ones import lazily.
+
+``solve`` runs a solver and checks its answer: a result that is not finite, or
+whose relative residual ||A x - b|| / ||b|| exceeds ``RESIDUAL_TOLERANCE``, raises
+:class:`SolverError` naming the solver, the residual and what to try instead.
+"""
+
+from collections.abc import Callable
+
+import numpy as np
+import scipy.sparse
+
+#: Largest relative residual accepted from any solver.
+RESIDUAL_TOLERANCE = 1e-8
+
+_REGISTRY: dict[str, Callable] = {}
+
+
+class SolverError(RuntimeError):
+    """A linear solve that failed or returned an inaccurate answer."""
+
+
+class SolverUnavailable(RuntimeError):
+    """A registered solver whose backend cannot be imported here."""
+
+
+def register(name: str):
+    def decorate(factory):
+        _REGISTRY[name] = factory
+        return factory
+
+    return decorate
+
+
+def registered_solvers() -> list[str]:
+    _load_builtin()
+    return sorted(_REGISTRY)
+
+
+def get_solver(name: str):
+    """An instance of the named solver; raises SolverUnavailable (with the reason) if it cannot run."""
+    _load_builtin()
+    if name not in _REGISTRY:
+        raise SolverUnavailable(f"unknown solver '{name}'; registered: {', '.join(registered_solvers())}")
+    return _REGISTRY[name]()
+
+
+def available_solvers() -> dict[str, str]:
+    """Each registered solver with '' if it runs here, else the reason it does not."""
+    status = {}
+    for name in registered_solvers():
+        try:
+            get_solver(name)
+            status[name] = ""
+        except SolverUnavailable as reason:
+            status[name] = str(reason)
+    return status
+
+
+def solve(solver, matrix: scipy.sparse.csr_matrix, rhs: np.ndarray, initial_guess=None) -> np.ndarray:
+    """Solve ``matrix x = rhs`` with ``solver`` and check the residual."""
+    if matrix.shape[0] == 0:
+        return np.zeros(0)
+    try:
+        x = solver.solve(matrix, rhs, initial_guess)
+    except (RuntimeError, ValueError, ArithmeticError) as error:
+        raise SolverError(f"solver '{solver.name}' failed on a {matrix.shape[0]}-unknown PPE: {error}; "
+                          f"try --solver superlu") from error
+    scale = np.linalg.norm(rhs)
+    residual = np.linalg.norm(matrix @ x - rhs) / (scale if scale > 0 else 1.0)
+    if not np.all(np.isfinite(x)) or not residual <= RESIDUAL_TOLERANCE:
+        raise SolverError(
+            f"solver '{solver.name}' returned relative residual {residual:.3g} (limit {RESIDUAL_TOLERANCE:g}) "
+            f"on a {matrix.shape[0]}-unknown PPE; try another solver (--solver superlu) or a smaller time step"
+        )
+    return x
+
+
+def _load_builtin() -> None:
+    from pycpm.linalg import solvers  # noqa: F401  (registers the built-in solvers)

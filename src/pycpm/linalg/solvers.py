@@ -1,0 +1,76 @@
+"""The built-in PPE solvers.
+
+- ``superlu``: SciPy's SuperLU sparse LU with COLAMD ordering; always available.
+- ``pardiso``: MKL Pardiso through pypardiso, the seed's solver (§4.1); optional
+  (``pip install pycpm[pardiso]``), multithreaded by MKL.
+- ``gmres``: the seed's sequential baseline: SciPy restarted GMRES(50),
+  preconditioned by an incomplete LU (``spilu``, drop tolerance 1e-5, fill factor
+  10), relative tolerance 1e-10, warm-started from the previous pressure.
+- ``auto``: ``pardiso`` where it imports, else ``superlu``.
+"""
+
+import scipy.sparse.linalg
+
+from pycpm.linalg.registry import SolverUnavailable, register
+
+
+@register("superlu")
+class SuperLU:
+    name = "superlu"
+
+    def solve(self, matrix, rhs, initial_guess=None):
+        factor = scipy.sparse.linalg.splu(matrix.tocsc(), permc_spec="COLAMD")
+        return factor.solve(rhs)
+
+
+@register("pardiso")
+class Pardiso:
+    name = "pardiso"
+
+    def __init__(self):
+        try:
+            import pypardiso
+        except ImportError as error:
+            raise SolverUnavailable(
+                f"solver 'pardiso' needs pypardiso (MKL), which does not import here ({error}); "
+                "install it with `pip install pycpm[pardiso]` or use --solver superlu"
+            ) from None
+        self._spsolve = pypardiso.spsolve
+
+    def solve(self, matrix, rhs, initial_guess=None):
+        return self._spsolve(matrix.tocsr(), rhs)
+
+
+@register("gmres")
+class Gmres:
+    name = "gmres"
+    restart = 50
+    relative_tolerance = 1e-10
+    drop_tolerance = 1e-5
+    fill_factor = 10.0
+
+    def solve(self, matrix, rhs, initial_guess=None):
+        ilu = scipy.sparse.linalg.spilu(matrix.tocsc(), drop_tol=self.drop_tolerance, fill_factor=self.fill_factor)
+        preconditioner = scipy.sparse.linalg.LinearOperator(matrix.shape, ilu.solve)
+        x, info = scipy.sparse.linalg.gmres(
+            matrix, rhs, x0=initial_guess, rtol=self.relative_tolerance, atol=0.0,
+            restart=self.restart, maxiter=200, M=preconditioner,
+        )
+        if info != 0:
+            raise RuntimeError(f"GMRES did not converge (info = {info})")
+        return x
+
+
+@register("auto")
+class Auto:
+    name = "auto"
+
+    def __init__(self):
+        try:
+            self._inner = Pardiso()
+        except SolverUnavailable:
+            self._inner = SuperLU()
+        self.name = f"auto ({self._inner.name})"
+
+    def solve(self, matrix, rhs, initial_guess=None):
+        return self._inner.solve(matrix, rhs, initial_guess)

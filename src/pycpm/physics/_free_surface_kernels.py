@@ -1,0 +1,78 @@
+"""Numba kernel of the free-surface test behind :mod:`pycpm.physics.free_surface`."""
+
+import numba
+import numpy as np
+
+FLUID = 0
+WALL = 1
+
+
+@numba.njit(cache=True, inline="always")
+def _void_at(positions, offsets, indices, kind, normal, i, direction, probe):
+    """Whether the ball of radius ``probe`` centred ``probe`` along ``direction`` from
+    particle i holds no fluid particle and its centre lies on the fluid side of the
+    nearest wall particle."""
+    dim = positions.shape[1]
+    c0 = positions[i, 0] + probe * direction[0]
+    c1 = positions[i, 1] + probe * direction[1]
+    c2 = positions[i, 2] + probe * direction[2] if dim == 3 else 0.0
+    limit = probe * probe
+    nearest_wall = -1
+    nearest_distance = np.inf
+    for p in range(offsets[i], offsets[i + 1]):
+        j = indices[p]
+        d0 = positions[j, 0] - c0
+        d1 = positions[j, 1] - c1
+        d2 = positions[j, 2] - c2 if dim == 3 else 0.0
+        r2 = d0 * d0 + d1 * d1 + d2 * d2
+        if kind[j] == FLUID:
+            if r2 < limit:
+                return False
+        elif kind[j] == WALL and r2 < nearest_distance:
+            nearest_distance = r2
+            nearest_wall = j
+    if nearest_wall >= 0:
+        w = nearest_wall
+        side = (c0 - positions[w, 0]) * normal[w, 0] + (c1 - positions[w, 1]) * normal[w, 1]
+        if dim == 3:
+            side += (c2 - positions[w, 2]) * normal[w, 2]
+        if side > 0.0:
+            return False
+    return True
+
+
+@numba.njit(cache=True, parallel=True)
+def surface_flags(positions, offsets, indices, kind, normal, directions, probe, radius, min_fluid_neighbours):
+    """Free-surface flag of each fluid particle by the void test (see free_surface.py)."""
+    n, dim = positions.shape
+    flags = np.zeros(n, dtype=np.bool_)
+    for i in numba.prange(n):
+        if kind[i] != FLUID:
+            continue
+        # Outward direction of the fluid neighbourhood: away from the fluid centroid.
+        outward = np.zeros(dim)
+        fluid_neighbours = 0
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            if kind[j] != FLUID:
+                continue
+            fluid_neighbours += 1
+            r2 = 0.0
+            for a in range(dim):
+                d = positions[j, a] - positions[i, a]
+                r2 += d * d
+            w = 1.0 - r2 / (radius * radius)
+            for a in range(dim):
+                outward[a] -= w * (positions[j, a] - positions[i, a])
+        if fluid_neighbours < min_fluid_neighbours:
+            flags[i] = True
+            continue
+        length = np.sqrt(np.sum(outward * outward))
+        if length > 0.0 and _void_at(positions, offsets, indices, kind, normal, i, outward / length, probe):
+            flags[i] = True
+            continue
+        for k in range(directions.shape[0]):
+            if _void_at(positions, offsets, indices, kind, normal, i, directions[k], probe):
+                flags[i] = True
+                break
+    return flags

@@ -1,0 +1,105 @@
+"""Numba kernels that assemble the pressure Poisson equation directly as CSR."""
+
+import numba
+import numpy as np
+
+UNKNOWN = 0
+DIRICHLET = 1
+DUMMY = 2
+
+
+@numba.njit(cache=True, parallel=True)
+def row_lengths(offsets, indices, include, role, particle_of_row):
+    """Entries per row: the diagonal plus every included neighbour that is an unknown."""
+    n_rows = particle_of_row.shape[0]
+    lengths = np.empty(n_rows, dtype=np.int64)
+    for r in numba.prange(n_rows):
+        i = particle_of_row[r]
+        count = 1
+        for p in range(offsets[i], offsets[i + 1]):
+            if include[p] and role[indices[p]] == UNKNOWN:
+                count += 1
+        lengths[r] = count
+    return lengths
+
+
+@numba.njit(cache=True, inline="always")
+def _slot(columns, start, end, column):
+    """Position of ``column`` in the sorted slice columns[start:end], or -1."""
+    low, high = start, end - 1
+    while low <= high:
+        middle = (low + high) // 2
+        value = columns[middle]
+        if value == column:
+            return middle
+        if value < column:
+            low = middle + 1
+        else:
+            high = middle - 1
+    return -1
+
+
+@numba.njit(cache=True, parallel=True)
+def fill_rows(
+    offsets, indices, include, laplacian, density, role, row_of, particle_of_row, nearest_wall,
+    head, known, previous, source, indptr, columns, values, rhs,
+):
+    """Rows of -sum_j 2/(rho_i + rho_j) C_ij (p_j - p_i) = -source_i (Eq. 19), as CSR.
+
+    Unknowns are gauge pressures of interior fluid and wet wall particles. Known
+    (Dirichlet) neighbours move to the right-hand side. A dummy neighbour stands
+    for its wall particle plus the hydrostatic head (p_d = p_w + head_d); if that
+    wall particle is an unknown outside the row's pattern, which the box and
+    polyline builders never produce, its previous pressure is used explicitly.
+    """
+    n_rows = particle_of_row.shape[0]
+    for r in numba.prange(n_rows):
+        i = particle_of_row[r]
+        start = indptr[r]
+        k = start
+        placed = False
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            if include[p] and role[j] == UNKNOWN:
+                column = row_of[j]
+                if not placed and column > r:
+                    columns[k] = r
+                    values[k] = 0.0
+                    k += 1
+                    placed = True
+                columns[k] = column
+                values[k] = 0.0
+                k += 1
+        if not placed:
+            columns[k] = r
+            values[k] = 0.0
+            k += 1
+        end = k
+        diagonal = _slot(columns, start, end, r)
+        b = source[i]
+        for p in range(offsets[i], offsets[i + 1]):
+            if not include[p]:
+                continue
+            j = indices[p]
+            c = laplacian[p] * 2.0 / (density[i] + density[j])
+            if c == 0.0:
+                continue
+            values[diagonal] -= c
+            if role[j] == UNKNOWN:
+                values[_slot(columns, start, end, row_of[j])] += c
+            elif role[j] == DIRICHLET:
+                b -= c * known[j]
+            else:
+                w = nearest_wall[j]
+                b -= c * head[j]
+                if role[w] == UNKNOWN:
+                    slot = _slot(columns, start, end, row_of[w])
+                    if slot >= 0:
+                        values[slot] += c
+                    else:
+                        b -= c * previous[w]
+                else:
+                    b -= c * known[w]
+        for q in range(start, end):
+            values[q] = -values[q]
+        rhs[r] = -b

@@ -1,0 +1,79 @@
+"""Numba kernels of the time step that are not operators: density at r*, collisions."""
+
+import math
+
+import numba
+import numpy as np
+
+from pycpm.operators._weight_kernels import compressible_weight, density_weight_2d, density_weight_3d
+
+
+@numba.njit(cache=True, parallel=True)
+def predicted_density(predicted, start, offsets, indices, solid, compressible, mass, radius):
+    """Eq. (6) at the predicted positions r*; pairs with a wall or dummy particle at the start-of-step ones.
+
+    Evaluating the solid pairs at the start of the step keeps the predictor's
+    uniform gravity shift towards a wall out of the density (design.md §6, finding 3):
+    the hydrostatic dummies already impose that part of the flow.
+    """
+    n, dim = predicted.shape
+    density = np.empty(n)
+    for i in numba.prange(n):
+        s = 0.0
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            r2 = 0.0
+            if solid[i] or solid[j]:
+                for a in range(dim):
+                    d = start[j, a] - start[i, a]
+                    r2 += d * d
+            else:
+                for a in range(dim):
+                    d = predicted[j, a] - predicted[i, a]
+                    r2 += d * d
+            r = math.sqrt(r2)
+            if compressible[i]:
+                s += compressible_weight(r, radius)
+            elif dim == 2:
+                s += density_weight_2d(r, radius)
+            else:
+                s += density_weight_3d(r, radius)
+        density[i] = mass[i] * s
+    return density
+
+
+@numba.njit(cache=True, parallel=True)
+def collide(positions, velocities, is_fluid, offsets, indices, distance, restitution):
+    """Velocity change of the collision model of Koshizuka & Oka (1996, Nucl. Sci. Eng. 123:421).
+
+    A fluid pair closer than ``distance`` and approaching exchanges the normal part
+    of its relative velocity with restitution e (equal masses share it); a fluid
+    particle approaching a wall or dummy particle (infinite mass) that close has its
+    normal relative velocity reversed to e times its value. Every particle computes its
+    own change from the velocities before the collision, so the result does not depend
+    on the order of evaluation.
+    """
+    n, dim = positions.shape
+    change = np.zeros((n, dim))
+    limit = distance * distance
+    for i in numba.prange(n):
+        if not is_fluid[i]:
+            continue
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            r2 = 0.0
+            for a in range(dim):
+                d = positions[j, a] - positions[i, a]
+                r2 += d * d
+            if r2 >= limit or r2 == 0.0:
+                continue
+            r = math.sqrt(r2)
+            approach = 0.0
+            for a in range(dim):
+                approach += (velocities[j, a] - velocities[i, a]) * (positions[j, a] - positions[i, a]) / r
+            if approach >= 0.0:
+                continue
+            share = 0.5 * (1.0 + restitution) if is_fluid[j] else 1.0 + restitution
+            for a in range(dim):
+                change[i, a] += share * approach * (positions[j, a] - positions[i, a]) / r
+    return change

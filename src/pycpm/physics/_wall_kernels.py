@@ -1,0 +1,61 @@
+"""Numba kernels behind :mod:`pycpm.physics.walls`."""
+
+import numba
+import numpy as np
+
+WALL = 1
+DUMMY = 2
+
+
+@numba.njit(cache=True, parallel=True)
+def wet_flags(positions, offsets, indices, kind, surface, nearest_wall, down):
+    """Wet flag of wall and dummy particles; fluid particles are always wet.
+
+    A wall particle is wet when a fluid neighbour is not below it (along ``down``,
+    the unit effective gravity at the wall particle), or when its nearest fluid
+    neighbour is not on the free surface. A dummy is wet when its wall particle is.
+    """
+    n, dim = positions.shape
+    wet = np.zeros(n, dtype=np.bool_)
+    for i in numba.prange(n):
+        if kind[i] != WALL:
+            wet[i] = kind[i] != DUMMY
+            continue
+        nearest = -1
+        nearest_distance = np.inf
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            if kind[j] != 0:
+                continue
+            depth = 0.0
+            r2 = 0.0
+            for a in range(dim):
+                d = positions[j, a] - positions[i, a]
+                depth += d * down[i, a]
+                r2 += d * d
+            if depth <= 0.0:
+                wet[i] = True
+                break
+            if r2 < nearest_distance:
+                nearest_distance = r2
+                nearest = j
+        if nearest >= 0 and not surface[nearest]:
+            wet[i] = True
+    for i in numba.prange(n):
+        if kind[i] == DUMMY:
+            wet[i] = wet[nearest_wall[i]]
+    return wet
+
+
+@numba.njit(cache=True, parallel=True)
+def dummy_pressure(positions, kind, nearest_wall, density, gravity, pressure):
+    """Eq. of seed §3.4, corrected sign: p_d = p_w + rho (g - a_w).(r_d - r_w)."""
+    n, dim = positions.shape
+    for i in numba.prange(n):
+        if kind[i] != DUMMY:
+            continue
+        w = nearest_wall[i]
+        head = 0.0
+        for a in range(dim):
+            head += gravity[i, a] * (positions[i, a] - positions[w, a])
+        pressure[i] = pressure[w] + density[i] * head

@@ -1,0 +1,58 @@
+"""Free-surface detection by a void test.
+
+The seed does not say how CPM finds its free surface; Koh et al. (2012) used the arc
+method of Dilts (2000). pycpm uses a void test in the spirit of the scan region of
+Marrone et al. (2010, SIAM J. Sci. Comput. 32:1877), which works unchanged in 2D
+and 3D and sees walls, so that a thin fluid layer on a floor is a free surface
+(number-density tests miss it, design.md §6, finding 7):
+
+A fluid particle i is on the free surface when, for some direction d, the ball of
+radius L0 centred at r_i + L0 d holds no fluid particle and its centre lies on the
+fluid side of the nearest wall particle ((c - r_w).n_w <= 0). Inside a fluid every
+ball of radius L0 holds a particle (the largest empty ball of a square lattice of
+spacing L0 has radius 0.71 L0), so no interior particle is flagged; and since the
+ball may not sit inside a wall, the wall beside fluid is not a void. The directions
+tried are the outward direction of the fluid neighbourhood and a fixed set (12 at
+30 degrees in 2D, the 26 of the cube's neighbours in 3D), so a particle at a contact
+line, whose outward direction a wall bends, is still found. A particle with fewer
+than ``dim + 1`` fluid neighbours is on the free surface.
+"""
+
+from itertools import product
+
+import numpy as np
+
+from pycpm.neighbors import NeighbourList
+from pycpm.physics import _free_surface_kernels as kernels
+
+#: Radius of the void ball and distance of its centre, in units of L0.
+PROBE_DISTANCE = 1.0
+
+
+def _directions(dim: int) -> np.ndarray:
+    if dim == 2:
+        angles = np.radians(np.arange(0, 360, 30))
+        return np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    cube = np.array([s for s in product((-1, 0, 1), repeat=3) if any(s)], dtype=float)
+    return cube / np.linalg.norm(cube, axis=1, keepdims=True)
+
+
+_DIRECTIONS = {2: _directions(2), 3: _directions(3)}
+
+
+def detect_free_surface(
+    positions: np.ndarray, neighbours: NeighbourList, kind: np.ndarray, normal: np.ndarray, particle_spacing: float
+) -> np.ndarray:
+    """Flag (per particle) the fluid particles on a free surface; solid particles are never flagged."""
+    dim = positions.shape[1]
+    return kernels.surface_flags(
+        np.ascontiguousarray(positions, dtype=np.float64),
+        neighbours.offsets,
+        neighbours.indices,
+        kind,
+        np.ascontiguousarray(normal, dtype=np.float64),
+        _DIRECTIONS[dim],
+        PROBE_DISTANCE * particle_spacing,
+        float(neighbours.influence_radius),
+        dim + 1,
+    )

@@ -1,0 +1,60 @@
+"""The pressure Poisson equation (Eqs. 5 and 19 of Luo & Koh 2017), assembled as CSR.
+
+Every particle has a role: an unknown (interior fluid, wet wall), a known value
+(free-surface fluid at atmospheric pressure, dry wall, fluid without a
+second-order fit), or a dummy that stands for its wall particle plus the
+hydrostatic head. The matrix is that of -div(grad p / rho) over the unknowns, so
+its diagonal is positive; its pattern is the neighbour list's restricted to the
+unknowns, plus the diagonal, written in place without COO or sorting.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse
+
+from pycpm.neighbors import NeighbourList
+from pycpm.physics import _ppe_kernels as kernels
+
+UNKNOWN = kernels.UNKNOWN
+DIRICHLET = kernels.DIRICHLET
+DUMMY = kernels.DUMMY
+
+
+@dataclass(frozen=True)
+class PressureSystem:
+    matrix: scipy.sparse.csr_matrix
+    rhs: np.ndarray
+    particle_of_row: np.ndarray  # Particle index of each unknown
+
+
+def assemble(
+    neighbours: NeighbourList,
+    include: np.ndarray,
+    laplacian: np.ndarray,
+    density: np.ndarray,
+    role: np.ndarray,
+    nearest_wall: np.ndarray,
+    head: np.ndarray,
+    known: np.ndarray,
+    previous: np.ndarray,
+    source: np.ndarray,
+) -> PressureSystem:
+    """Assemble -sum_j 2/(rho_i + rho_j) C_ij (p_j - p_i) = -source_i over the unknown particles."""
+    particle_of_row = np.flatnonzero(role == UNKNOWN)
+    row_of = np.full(len(role), -1, dtype=np.int64)
+    row_of[particle_of_row] = np.arange(len(particle_of_row))
+    lengths = kernels.row_lengths(neighbours.offsets, neighbours.indices, include, role, particle_of_row)
+    indptr = np.zeros(len(particle_of_row) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=indptr[1:])
+    columns = np.empty(indptr[-1], dtype=np.int64)
+    values = np.empty(indptr[-1])
+    rhs = np.empty(len(particle_of_row))
+    kernels.fill_rows(
+        neighbours.offsets, neighbours.indices, include, laplacian, density, role, row_of, particle_of_row,
+        nearest_wall, head, known, previous, source, indptr, columns, values, rhs,
+    )
+    size = len(particle_of_row)
+    matrix = scipy.sparse.csr_matrix((values, columns, indptr), shape=(size, size))
+    matrix.has_sorted_indices = True
+    return PressureSystem(matrix, rhs, particle_of_row)

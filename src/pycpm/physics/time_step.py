@@ -1,0 +1,210 @@
+"""One CPM time step (seed §3.1): predictor, projection on the PPE, corrector.
+
+``TimeStepper.step`` reads as the algorithm:
+
+1. predictor, Eqs. (3)-(4): v* = v + dt (nu lap v + g), r* = r + dt v*;
+2. neighbours at r*, free surface, wet and dry walls;
+3. Taylor coefficients at r* (Eqs. 14-17), dry wall particles left out;
+4. density at r* (Eqs. 6, 9) and the divergence of v*;
+5. PPE (Eq. 5 with the operator of Eq. 19), solved for the gauge pressure;
+6. corrector, Eqs. (11)-(12) with the gradient of Eq. (18), and the collision model.
+
+PPE source. The seed's Eq. (5) has the density source (rho0 - rho*)/(rho0 dt^2);
+design.md §6 finding 5 showed it over-corrects short waves and blows up a resting
+tank. The default ``mixed`` source (Tanaka & Masunaga 2010, J. Comput. Phys.
+229:4279) is div(v*)/dt + alpha (rho0 - rho*)/(rho0 dt^2), alpha = 0.05, with wall
+and dummy particles entering div(v*) with v_wall + (g - a_wall) dt, the part of the
+flow the hydrostatic Neumann condition removes, so fluid at rest has div(v*) = 0.
+
+Pair densities in Eqs. (18)-(19) are the particles' reference densities: in water
+the 2/(rho_i + rho_j) weight is then 1/rho0 exactly, free of the noise of rho*.
+
+The viscous term of step k uses the coefficients of step k-1's r*, which differ
+from those at r^k only by the pressure correction dt^2 grad(p)/rho of one step.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pycpm.case.schema import Case
+from pycpm.linalg import get_solver, solve
+from pycpm.neighbors import NeighbourList, cell_order, find_neighbours
+from pycpm.operators import (
+    TaylorCoefficients,
+    divergence,
+    influence_radius,
+    taylor_coefficients,
+    two_phase_gradient,
+    vector_laplacian,
+)
+from pycpm.particles import Kind, ParticleSet
+from pycpm.physics import _step_kernels as kernels
+from pycpm.physics import ppe
+from pycpm.physics.free_surface import detect_free_surface
+from pycpm.physics.walls import fill_dummy_pressure, wet_particles
+
+
+@dataclass
+class StepTimes:
+    """Wall-clock seconds spent, split as the seed's Table 2: PPE solve and everything else."""
+
+    solver: float = 0.0
+    other: float = 0.0
+
+
+@dataclass
+class StepDiagnostics:
+    """What the last step saw, for probes, output and failure checks."""
+
+    surface: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    wet: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    unknowns: int = 0
+    density_error: float = 0.0  # Mean |rho* - rho0| / rho0 over interior fluid
+
+
+class TimeStepper:
+    def __init__(self, case: Case, particles: ParticleSet, solver_name: str | None = None):
+        self.case = case
+        self.particles = particles
+        self.spacing = case.particle_spacing
+        self.radius = influence_radius(self.spacing)
+        self.gravity = np.asarray(case.gravity, dtype=float)
+        self.numerics = case.numerics
+        self.solver = get_solver(solver_name or case.numerics.linear_solver)
+        fluids = list(case.fluids.values())
+        self._kinematic_viscosity = np.array([f.viscosity / f.density for f in fluids])
+        self._compressible = np.array([f.compressible for f in fluids])
+        self.times = StepTimes()
+        self.diagnostics = StepDiagnostics()
+        self.steps = 0
+        self._viscous_operators: tuple[NeighbourList, TaylorCoefficients] | None = None
+
+    # Time-step size -------------------------------------------------------------
+
+    def stable_time_step(self) -> float:
+        """Eq. (13): dt <= C_max L0 / v_max, with bounds for rest (gravity) and viscosity."""
+        p = self.particles
+        fluid = p.kind == Kind.FLUID
+        speed = np.sqrt(np.max(np.sum(p.velocity[fluid] ** 2, axis=1), initial=0.0))
+        cfl = self.case.time_step.cfl
+        bounds = [np.inf if speed == 0.0 else cfl * self.spacing / speed]
+        g = np.linalg.norm(self.gravity)
+        if g > 0:
+            bounds.append(cfl * np.sqrt(self.spacing / g))
+        nu = self._kinematic_viscosity.max()
+        if nu > 0:
+            bounds.append(0.125 * self.spacing**2 / nu)
+        if self.case.time_step.max is not None:
+            bounds.append(self.case.time_step.max)
+        return float(min(bounds))
+
+    # The step ---------------------------------------------------------------------
+
+    def step(self, dt: float) -> None:
+        started = time.perf_counter()
+        p = self.particles
+        if self.steps % self.numerics.reorder_interval == 0:
+            p.reorder(cell_order(p.position, self.radius))
+            self._viscous_operators = None
+        fluid = p.kind == Kind.FLUID
+        solid = ~fluid
+        effective_gravity = np.broadcast_to(self.gravity, p.position.shape)
+
+        # 1. Predictor, Eqs. (3)-(4).
+        if self._viscous_operators is None:
+            neighbours = find_neighbours(p.position, self.radius)
+            self._viscous_operators = neighbours, taylor_coefficients(p.position, neighbours, self.spacing)
+        viscous = vector_laplacian(self._viscous_operators[1], self._viscous_operators[0], p.velocity)
+        nu = self._kinematic_viscosity[p.fluid][:, None]
+        predicted_velocity = p.velocity.copy()
+        predicted_velocity[fluid] += dt * (nu[fluid] * viscous[fluid] + self.gravity)
+        start = p.position.copy()
+        predicted = start.copy()
+        predicted[fluid] += dt * predicted_velocity[fluid]
+
+        # 2. Neighbours, free surface and wet walls at r*.
+        neighbours = find_neighbours(predicted, self.radius)
+        surface = detect_free_surface(predicted, neighbours, p.kind, p.normal, self.spacing)
+        wet = wet_particles(predicted, neighbours, p.kind, surface, p.nearest_wall, np.asarray(effective_gravity))
+        include = wet[neighbours.indices]
+
+        # 3. Taylor coefficients at r* (Eqs. 14-17).
+        coefficients = taylor_coefficients(predicted, neighbours, self.spacing, include)
+
+        # 4. Density at r* (Eq. 6) and the divergence of v* (walls: v_wall + (g - a_wall) dt).
+        compressible = self._compressible[p.fluid] & fluid
+        density = kernels.predicted_density(
+            predicted, start, neighbours.offsets, neighbours.indices, solid, compressible, p.mass, self.radius
+        )
+        flow = predicted_velocity.copy()
+        flow[solid] = p.velocity[solid] + dt * effective_gravity[solid]
+        source = self._source(divergence(coefficients, neighbours, flow), density, dt)
+
+        # 5. PPE, solved for the gauge pressure.
+        role, known = self._roles(fluid, surface, wet, coefficients.fit_order)
+        head = np.zeros(len(p))
+        dummy = p.kind == Kind.DUMMY
+        walls = p.nearest_wall[dummy]
+        head[dummy] = p.reference_density[dummy] * np.einsum(
+            "nd,nd->n", effective_gravity[dummy], predicted[dummy] - predicted[walls]
+        )
+        gauge = p.pressure - self.case.atmospheric_pressure
+        system = ppe.assemble(
+            neighbours, include, coefficients.laplacian, p.reference_density, role, p.nearest_wall,
+            head, known, gauge, source,
+        )
+        assembled = time.perf_counter()
+        solution = solve(self.solver, system.matrix, system.rhs, gauge[system.particle_of_row])
+        solved = time.perf_counter()
+        gauge = np.where(role == ppe.DIRICHLET, known, 0.0)
+        gauge[system.particle_of_row] = solution
+        fill_dummy_pressure(predicted, p.kind, p.nearest_wall, p.reference_density, np.asarray(effective_gravity), gauge)
+
+        # 6. Corrector, Eqs. (11)-(12) with Eq. (18), then the collision model.
+        pressure_gradient = two_phase_gradient(coefficients, neighbours, gauge, p.reference_density)
+        velocity = predicted_velocity
+        velocity[fluid] -= dt * pressure_gradient[fluid]
+        if self.numerics.collision_distance > 0:
+            velocity += kernels.collide(
+                predicted, velocity, fluid, neighbours.offsets, neighbours.indices,
+                self.numerics.collision_distance * self.spacing, self.numerics.collision_restitution,
+            )
+        p.velocity[fluid] = velocity[fluid]
+        p.position[fluid] = start[fluid] + dt * velocity[fluid]
+        p.pressure = gauge + self.case.atmospheric_pressure
+        p.density = density
+
+        self._viscous_operators = neighbours, coefficients
+        interior = fluid & ~surface
+        self.diagnostics = StepDiagnostics(
+            surface=surface, wet=wet, unknowns=len(system.particle_of_row),
+            density_error=float(np.mean(np.abs(density[interior] / p.reference_density[interior] - 1.0)))
+            if interior.any() else 0.0,
+        )
+        self.steps += 1
+        finished = time.perf_counter()
+        self.times.solver += solved - assembled
+        self.times.other += (assembled - started) + (finished - solved)
+
+    def _source(self, flow_divergence: np.ndarray, density: np.ndarray, dt: float) -> np.ndarray:
+        """Right-hand side of div(grad p / rho) = source (Eq. 5, or the mixed form)."""
+        reference = self.particles.reference_density
+        density_error = (reference - density) / reference / dt**2
+        if self.numerics.pressure_source == "density":
+            return density_error
+        return flow_divergence / dt + self.numerics.density_relaxation * density_error
+
+    def _roles(self, fluid, surface, wet, fit_order):
+        """PPE role of each particle and the gauge pressure of the known ones."""
+        p = self.particles
+        role = np.full(len(p), ppe.DIRICHLET, dtype=np.int8)
+        role[p.kind == Kind.DUMMY] = ppe.DUMMY
+        unknown = (fluid & ~surface & (fit_order == 2)) | ((p.kind == Kind.WALL) & wet & (fit_order == 2))
+        role[unknown] = ppe.UNKNOWN
+        known = np.zeros(len(p))
+        # A wet wall particle without a second-order fit keeps its previous pressure.
+        stale = (p.kind == Kind.WALL) & wet & (fit_order != 2)
+        known[stale] = p.pressure[stale] - self.case.atmospheric_pressure
+        return role, known

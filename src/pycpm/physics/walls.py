@@ -1,0 +1,40 @@
+"""Wall boundary conditions (seed §3.4): wet and dry wall particles, dummy pressures.
+
+Wall particles carry pressure unknowns; dummy particles take theirs from their
+nearest wall particle by hydrostatics, p_d = p_w + rho (g - a_w).(r_d - r_w), which
+is the Neumann condition dp/dn = rho (g - a_w).n with the sign that makes pressure
+grow downwards (design.md §2). A wall particle above the water ("dry") has no PPE
+row and is left out of every stencil; "dry" means above the water, never "not yet
+wetted under an advancing front" (design.md §6, finding 7).
+"""
+
+import numpy as np
+
+from pycpm.neighbors import NeighbourList
+from pycpm.physics import _wall_kernels as kernels
+
+
+def wet_particles(
+    positions: np.ndarray,
+    neighbours: NeighbourList,
+    kind: np.ndarray,
+    surface: np.ndarray,
+    nearest_wall: np.ndarray,
+    effective_gravity: np.ndarray,
+) -> np.ndarray:
+    """Per-particle wet flag: fluid always; wall and dummy particles as in the module docstring."""
+    magnitude = np.linalg.norm(effective_gravity, axis=1, keepdims=True)
+    down = np.divide(effective_gravity, magnitude, out=np.zeros_like(effective_gravity), where=magnitude > 0)
+    return kernels.wet_flags(positions, neighbours.offsets, neighbours.indices, kind, surface, nearest_wall, down)
+
+
+def fill_dummy_pressure(
+    positions: np.ndarray,
+    kind: np.ndarray,
+    nearest_wall: np.ndarray,
+    density: np.ndarray,
+    effective_gravity: np.ndarray,
+    pressure: np.ndarray,
+) -> None:
+    """Set the pressure of every dummy particle from its wall particle, in place."""
+    kernels.dummy_pressure(positions, kind, nearest_wall, density, effective_gravity, pressure)
