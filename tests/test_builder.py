@@ -32,7 +32,8 @@ def _minimum_separation(points):
 def test_aligned_box_holds_volume_over_spacing_squared():
     particles = build_particles(_case(regions=[{"fluid": "water", "box": [[0.0, 0.0], [0.1, 0.2]]}]))
     assert particles.count(Kind.FLUID) == 10 * 20
-    np.testing.assert_allclose(particles.position.min(axis=0), [0.005, 0.005])
+    np.testing.assert_allclose(particles.position.min(axis=0), [0.01, 0.01])
+    np.testing.assert_allclose(particles.position.max(axis=0), [0.1, 0.2])
 
 
 def test_later_regions_override_earlier_ones():

@@ -1,9 +1,14 @@
 """Fluid regions filled on one lattice of spacing L0.
 
-The lattice is global, with its nodes at cell centres ``(i + 1/2) L0`` on every
-axis, so that each particle stands for one L0^d cell and an aligned box of
-volume V holds V / L0^d particles. Regions are applied in order; a later region
-takes over the nodes it covers from earlier ones.
+The lattice is global, with its nodes at ``i L0`` on every axis, the lattice of
+box walls whose corners lie on multiples of L0. A box [low, high] receives the
+nodes with low < x <= high on every axis, so that an aligned box of volume V
+holds V / L0^d particles and a box filling a container starts one spacing from
+its walls: fluid and wall particles then sit L0 apart, as fluid particles do
+among themselves. (Cell-centred fluid, L0/2 from the wall particles, makes the
+density of Eq. (6) near walls much stiffer; in a resting tank the density term of
+the PPE source then grows a contact-line mode.) Regions are applied in order; a
+later region takes over the nodes it covers from earlier ones.
 """
 
 import numpy as np
@@ -19,15 +24,14 @@ def lattice_nodes(region: Region, spacing: float, dim: int) -> np.ndarray:
     else:
         vertices = np.asarray(region.polygon)
         low, high = vertices.min(axis=0), vertices.max(axis=0)
-    first = np.ceil(low / spacing - 0.5).astype(np.int64)
-    last = np.floor(high / spacing - 0.5).astype(np.int64)
+    # Integer bounds with a relative tolerance, so that a face on a node is decided exactly.
+    first = np.floor(low / spacing + 1e-9).astype(np.int64) + (1 if region.box is not None else 0)
+    last = np.floor(high / spacing + 1e-9).astype(np.int64)
     axes = [np.arange(f, l + 1) for f, l in zip(first, last)]
     nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
-    centres = (nodes + 0.5) * spacing
     if region.box is not None:
-        inside = np.all((centres >= low) & (centres <= high), axis=1)
-    else:
-        inside = PolygonPath(np.asarray(region.polygon)).contains_points(centres)
+        return nodes
+    inside = PolygonPath(np.asarray(region.polygon)).contains_points(nodes * spacing)
     return nodes[inside]
 
 
@@ -47,4 +51,4 @@ def fill_regions(case: Case) -> tuple[np.ndarray, np.ndarray]:
     _, first = np.unique(nodes[by_priority], axis=0, return_index=True)
     keep = by_priority[np.sort(first)]
     fluids = np.array([fluid_index[case.regions[k].fluid] for k in owner[keep]], dtype=np.int8)
-    return (nodes[keep] + 0.5) * spacing, fluids
+    return nodes[keep] * spacing, fluids

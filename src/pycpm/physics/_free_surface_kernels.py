@@ -10,8 +10,8 @@ WALL = 1
 @numba.njit(cache=True, inline="always")
 def _void_at(positions, offsets, indices, kind, normal, i, direction, probe):
     """Whether the ball of radius ``probe`` centred ``probe`` along ``direction`` from
-    particle i holds no fluid particle and its centre lies on the fluid side of the
-    nearest wall particle."""
+    particle i holds no fluid particle and its centre lies at least ``probe / 2`` on
+    the fluid side of the nearest wall particle."""
     dim = positions.shape[1]
     c0 = positions[i, 0] + probe * direction[0]
     c1 = positions[i, 1] + probe * direction[1]
@@ -36,7 +36,7 @@ def _void_at(positions, offsets, indices, kind, normal, i, direction, probe):
         side = (c0 - positions[w, 0]) * normal[w, 0] + (c1 - positions[w, 1]) * normal[w, 1]
         if dim == 3:
             side += (c2 - positions[w, 2]) * normal[w, 2]
-        if side > 0.0:
+        if side > -0.5 * probe:
             return False
     return True
 

@@ -193,8 +193,16 @@ class TimeStepper:
         reference = self.particles.reference_density
         density_error = (reference - density) / reference / dt**2
         if self.numerics.pressure_source == "density":
-            return density_error
-        return flow_divergence / dt + self.numerics.density_relaxation * density_error
+            source = density_error
+        else:
+            source = flow_divergence / dt + self.numerics.density_relaxation * density_error
+        # Wall rows carry no continuity source: the pressure at a wall particle is the
+        # harmonic continuation of the fluid's, with the hydrostatic dummies as its
+        # Neumann condition. A source there (the MPS habit) lets a wall particle
+        # beyond the fluid's edge, with a single fluid neighbour, turn that
+        # neighbour's motion into pressure and blow up a resting contact line.
+        source[self.particles.kind != Kind.FLUID] = 0.0
+        return source
 
     def _roles(self, fluid, surface, wet, fit_order):
         """PPE role of each particle and the gauge pressure of the known ones."""
