@@ -1,16 +1,13 @@
 """The ``pycpm`` command line: a thin layer over the case loader and the builder."""
 
 import argparse
-import json
 import sys
-import time
 from pathlib import Path
 
-from pycpm.case import CaseError, builtin_cases, load_case, resolved_toml
-from pycpm.case.builder import build_particles
-from pycpm.io.atomic import write_text
-from pycpm.io.vtk import SnapshotWriter
+from pycpm.case import CaseError, builtin_cases, load_case
+from pycpm.linalg import SolverUnavailable, get_solver
 from pycpm.plots import plot_particles
+from pycpm.simulation import Simulation
 
 EXIT_CASE_ERROR = 2
 
@@ -37,6 +34,7 @@ def _parser() -> argparse.ArgumentParser:
         help="override a case key by its dotted path, e.g. particle_spacing=0.004 or probes.P1.position=[0.4,0.01]",
     )
     run.add_argument("--threads", type=int, metavar="N", help="threads for the parallel kernels")
+    run.add_argument("--solver", metavar="NAME", help="PPE solver (default: numerics.linear_solver of the case)")
     run.set_defaults(command=_run)
 
     cases = commands.add_parser("cases", help="list the built-in cases")
@@ -51,36 +49,30 @@ def _cases(args) -> int:
 
 
 def _run(args) -> int:
-    started = time.perf_counter()
     loaded = load_case(args.case, args.overrides)
     case = loaded.case
     if args.threads is not None:
         _set_threads(args.threads)
+    solver = args.solver or case.numerics.linear_solver
+    try:
+        get_solver(solver)
+    except SolverUnavailable as reason:
+        raise CaseError("--solver" if args.solver else "numerics.linear_solver", solver, str(reason)) from None
     out = Path(args.out or case.output.directory or Path("runs") / case.name)
-    out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "case.toml", resolved_toml(case))
-
-    particles = build_particles(case)
-    snapshots = SnapshotWriter(out / "snapshots", case.atmospheric_pressure)
-    snapshots.write(particles, 0.0)
-    figure = plot_particles(particles, out / "particles.png", f"{case.name}: initial particles")
-    counts = particles.counts_by_kind()
-    summary = {
-        "status": "initialised",
-        "case": case.name,
-        "source": loaded.source,
-        "dimensions": case.dimensions,
-        "steps": 0,
-        "simulated_time": 0.0,
-        "wall_time_s": time.perf_counter() - started,
-        "particles": counts,
-    }
-    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    total = sum(counts.values())
+    simulation = Simulation(case, out, solver)
+    summary = simulation.run()
+    figure = plot_particles(simulation.particles, out / "particles.png",
+                            f"{case.name}: t = {summary.simulated_time:.3f} s", colour="pressure",
+                            atmospheric_pressure=case.atmospheric_pressure)
+    counts = summary.particles
     print(
-        f"{case.name}: {total} particles ({counts['fluid']} fluid, {counts['wall']} wall, "
-        f"{counts['dummy']} dummy); wrote {out / 'case.toml'}, {out / 'snapshots' / 'particles.pvd'}, {figure}"
+        f"{case.name}: {summary.status} at t = {summary.simulated_time:.4g} s after {summary.steps} steps, "
+        f"{sum(counts.values())} particles ({counts['fluid']} fluid), {summary.wall_time_s:.1f} s wall "
+        f"(solver {summary.time_solver_s:.1f} s, rest {summary.time_other_s:.1f} s); output in {out}, plot {figure}"
     )
+    if summary.status != "completed":
+        print(f"pycpm: {summary.status}: {summary.reason}", file=sys.stderr)
+        return 130 if summary.status == "interrupted" else 1
     return 0
 
 

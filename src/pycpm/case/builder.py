@@ -11,10 +11,11 @@ from pycpm.neighbors import cell_order, find_neighbours
 from pycpm.operators.weights import influence_radius
 from pycpm.particles import Kind, ParticleSet
 from pycpm.physics.density import particle_mass, weight_sums
+from pycpm.physics.free_surface import detect_free_surface
 
 
 def build_particles(case: Case) -> ParticleSet:
-    """The initial particles of a case, ordered by cell, with masses from Eq. (9)."""
+    """The initial particles of a case, ordered by cell, with masses from Eq. (9) (see below for the surface)."""
     dim, spacing = case.dimensions, case.particle_spacing
     fluid_position, fluid_index = fill_regions(case)
     densities = np.array([f.density for f in case.fluids.values()])
@@ -74,6 +75,17 @@ def build_particles(case: Case) -> ParticleSet:
     compressible = np.array([f.compressible for f in case.fluids.values()])[particles.fluid]
     compressible &= particles.kind == Kind.FLUID
     sums = weight_sums(particles.position, neighbours, compressible)
+    # Eq. (9) gives a particle on the free surface, whose support is partly empty, a
+    # mass up to three times the interior one; carried into the interior by the flow
+    # it would read a 40-60 % over-density ever after. Surface particles (where the PPE
+    # imposes the pressure, so their density enters nothing) take the interior value
+    # of their fluid instead; every other particle keeps Eq. (9).
+    fluid = particles.kind == Kind.FLUID
+    surface = detect_free_surface(particles.position, neighbours, particles.kind, particles.normal, spacing)
+    for f in range(len(case.fluids)):
+        interior = fluid & ~surface & (particles.fluid == f)
+        if interior.any():
+            sums[fluid & surface & (particles.fluid == f)] = np.median(sums[interior])
     try:
         particles.mass = particle_mass(particles.reference_density, sums)
     except ValueError as error:

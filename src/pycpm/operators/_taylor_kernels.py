@@ -84,16 +84,18 @@ def _solve_equilibrated(factor, scale, size, rhs, out):
 
 
 @numba.njit(cache=True, parallel=True)
-def coefficients(positions, offsets, indices, include, spacing, radius, chunk):
+def coefficients(positions, offsets, indices, include, linear, spacing, radius, chunk):
     """Per-pair gradient and Laplacian coefficients C_ij (Eqs. 16-17), and fit orders.
 
     Pairs with ``include[p]`` false (when ``include`` is not empty) take no part in
-    the fit and get zero coefficients.
+    the fit and get zero coefficients. Particles with ``linear[i]`` true (when
+    ``linear`` is not empty) get the first-order fit whatever their neighbours.
     """
     n, dim = positions.shape
     terms = dim + dim * (dim + 1) // 2
     n_pairs = indices.shape[0]
     masked = include.shape[0] > 0
+    limited = linear.shape[0] > 0
     gradient = np.zeros((n_pairs, dim))
     laplacian = np.zeros(n_pairs)
     order = np.zeros(n, dtype=np.int8)
@@ -126,7 +128,7 @@ def coefficients(positions, offsets, indices, include, spacing, radius, chunk):
             for a in range(terms):
                 for b in range(a + 1, terms):
                     moment[a, b] = moment[b, a]
-            valid = _cholesky_equilibrated(moment, scale, factor, terms)
+            valid = _cholesky_equilibrated(moment, scale, factor, dim if limited and linear[i] else terms)
             if valid == terms:
                 size = terms
             elif valid >= dim:

@@ -35,7 +35,7 @@ _CHUNK = 256
 MIN_PIVOT = kernels.MIN_PIVOT
 
 _NO_DENSITY = np.empty(0)
-_ALL_PAIRS = np.empty(0, dtype=np.bool_)
+_ALL_PAIRS = np.empty(0, dtype=np.bool_)  # An empty mask: every pair, every particle
 
 
 @dataclass(frozen=True)
@@ -52,12 +52,14 @@ def taylor_coefficients(
     neighbours: NeighbourList,
     particle_spacing: float,
     include: np.ndarray | None = None,
+    linear: np.ndarray | None = None,
 ) -> TaylorCoefficients:
     """Coefficients of every particle's fit from its neighbours at ``positions``.
 
     ``include`` (one flag per pair of the neighbour list) leaves pairs out of the
     fit; their coefficients are zero. The time step uses it to keep dry wall
-    particles out of the stencils of wetted particles.
+    particles out of the stencils of wetted particles. ``linear`` (one flag per
+    particle) asks for the first-order fit (fit order 1) at those particles.
     """
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     if positions.shape[0] != neighbours.n_particles:
@@ -68,11 +70,16 @@ def taylor_coefficients(
         include = _ALL_PAIRS
     elif include.shape != (neighbours.n_pairs,):
         raise ValueError(f"include has shape {include.shape}, expected ({neighbours.n_pairs},)")
+    if linear is None:
+        linear = _ALL_PAIRS
+    elif linear.shape != (neighbours.n_particles,):
+        raise ValueError(f"linear has shape {linear.shape}, expected ({neighbours.n_particles},)")
     gradient, laplacian, order = kernels.coefficients(
         positions,
         neighbours.offsets,
         neighbours.indices,
         np.ascontiguousarray(include, dtype=np.bool_),
+        np.ascontiguousarray(linear, dtype=np.bool_),
         float(particle_spacing),
         float(neighbours.influence_radius),
         _CHUNK,

@@ -41,10 +41,10 @@ def _slot(columns, start, end, column):
 
 @numba.njit(cache=True, parallel=True)
 def fill_rows(
-    offsets, indices, include, laplacian, density, role, row_of, particle_of_row, nearest_wall,
+    offsets, indices, include, operator, role, row_of, particle_of_row, nearest_wall,
     head, known, previous, source, indptr, columns, values, rhs,
 ):
-    """Rows of -sum_j 2/(rho_i + rho_j) C_ij (p_j - p_i) = -source_i (Eq. 19), as CSR.
+    """Rows of -sum_j a_ij (p_j - p_i) = -source_i as CSR, a_ij = ``operator`` per pair.
 
     Unknowns are gauge pressures of interior fluid and wet wall particles. Known
     (Dirichlet) neighbours move to the right-hand side. A dummy neighbour stands
@@ -81,7 +81,7 @@ def fill_rows(
             if not include[p]:
                 continue
             j = indices[p]
-            c = laplacian[p] * 2.0 / (density[i] + density[j])
+            c = operator[p]
             if c == 0.0:
                 continue
             values[diagonal] -= c

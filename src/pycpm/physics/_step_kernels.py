@@ -77,3 +77,62 @@ def collide(positions, velocities, is_fluid, offsets, indices, distance, restitu
             for a in range(dim):
                 change[i, a] += share * approach * (positions[j, a] - positions[i, a]) / r
     return change
+
+
+@numba.njit(cache=True, parallel=True)
+def shifting(positions, speed, is_fluid, near_surface, offsets, indices, spacing, radius, coefficient, dt):
+    """Particle shifting of Lind et al. (2012, J. Comput. Phys. 231:1499), with D = A h U dt (Skillen et al. 2013).
+
+    U is the largest fluid speed of the step, so that slow regions (a wall corner
+    under a fast jet) are kept regular too; a fluid at rest is not shifted.
+
+    dr_i = -D grad C_i, C the particle concentration sum_j L0^d W(r_ij) with the
+    Wendland C2 kernel of support r_e = 2h; wall and dummy particles count, so nothing
+    is shifted into a wall. At and next to the free surface only the tangential part
+    is kept (Lind's free-surface correction), with the outward normal -grad C/|grad C|.
+    """
+    n, dim = positions.shape
+    shift = np.zeros((n, dim))
+    h = 0.5 * radius
+    norm = 7.0 / (4.0 * math.pi * h * h) if dim == 2 else 21.0 / (16.0 * math.pi * h**3)
+    volume = spacing**dim
+    for i in numba.prange(n):
+        if not is_fluid[i]:
+            continue
+        gradient = np.zeros(dim)
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            r2 = 0.0
+            for a in range(dim):
+                d = positions[j, a] - positions[i, a]
+                r2 += d * d
+            r = math.sqrt(r2)
+            if r == 0.0 or r >= radius:
+                continue
+            q = r / h
+            slope = norm * (-5.0 * q * (1.0 - 0.5 * q) ** 3) / h  # dW/dr
+            for a in range(dim):
+                gradient[a] -= volume * slope * (positions[j, a] - positions[i, a]) / r  # grad_i W_ij
+        scale = -coefficient * h * speed * dt
+        for a in range(dim):
+            shift[i, a] = scale * gradient[a]
+        if near_surface[i]:
+            length = 0.0
+            for a in range(dim):
+                length += gradient[a] * gradient[a]
+            length = math.sqrt(length)
+            if length > 0.0:
+                normal_part = 0.0
+                for a in range(dim):
+                    normal_part += shift[i, a] * gradient[a] / length
+                for a in range(dim):
+                    shift[i, a] -= normal_part * gradient[a] / length
+        # No particle moves more than a fifth of a spacing in one step.
+        length = 0.0
+        for a in range(dim):
+            length += shift[i, a] * shift[i, a]
+        length = math.sqrt(length)
+        if length > 0.2 * spacing:
+            for a in range(dim):
+                shift[i, a] *= 0.2 * spacing / length
+    return shift

@@ -1,11 +1,14 @@
-"""The pressure Poisson equation (Eqs. 5 and 19 of Luo & Koh 2017), assembled as CSR.
+"""The pressure system (Eqs. 5 and 19 of Luo & Koh 2017), assembled as CSR.
 
-Every particle has a role: an unknown (interior fluid, wet wall), a known value
-(free-surface fluid at atmospheric pressure, dry wall, fluid without a
-second-order fit), or a dummy that stands for its wall particle plus the
-hydrostatic head. The matrix is that of -div(grad p / rho) over the unknowns, so
-its diagonal is positive; its pattern is the neighbour list's restricted to the
-unknowns, plus the diagonal, written in place without COO or sorting.
+Every row reads sum_j a_ij (p_j - p_i) = source_i with one coefficient a_ij per
+neighbour pair: for a fluid particle the operator of Eq. (19), for a wall particle
+the weights of its wall-pressure relation (see time_step.py). Every particle has a
+role: an unknown (interior fluid, wet wall), a known value (free-surface fluid at
+atmospheric pressure, dry wall, fluid without a second-order fit), or a dummy that
+stands for its wall particle plus the hydrostatic head. Rows are stored negated
+(-sum_j a_ij (p_j - p_i) = -source_i), so the diagonal is positive; the pattern
+is the neighbour list's restricted to the unknowns, plus the diagonal, written in
+place without COO or sorting.
 """
 
 from dataclasses import dataclass
@@ -31,8 +34,7 @@ class PressureSystem:
 def assemble(
     neighbours: NeighbourList,
     include: np.ndarray,
-    laplacian: np.ndarray,
-    density: np.ndarray,
+    operator: np.ndarray,
     role: np.ndarray,
     nearest_wall: np.ndarray,
     head: np.ndarray,
@@ -40,7 +42,7 @@ def assemble(
     previous: np.ndarray,
     source: np.ndarray,
 ) -> PressureSystem:
-    """Assemble -sum_j 2/(rho_i + rho_j) C_ij (p_j - p_i) = -source_i over the unknown particles."""
+    """Assemble -sum_j a_ij (p_j - p_i) = -source_i over the unknown particles."""
     particle_of_row = np.flatnonzero(role == UNKNOWN)
     row_of = np.full(len(role), -1, dtype=np.int64)
     row_of[particle_of_row] = np.arange(len(particle_of_row))
@@ -51,7 +53,7 @@ def assemble(
     values = np.empty(indptr[-1])
     rhs = np.empty(len(particle_of_row))
     kernels.fill_rows(
-        neighbours.offsets, neighbours.indices, include, laplacian, density, role, row_of, particle_of_row,
+        neighbours.offsets, neighbours.indices, include, operator, role, row_of, particle_of_row,
         nearest_wall, head, known, previous, source, indptr, columns, values, rhs,
     )
     size = len(particle_of_row)

@@ -130,8 +130,8 @@ class TimeStepper:
         wet = wet_particles(predicted, neighbours, p.kind, surface, p.nearest_wall, np.asarray(effective_gravity))
         include = wet[neighbours.indices]
 
-        # 3. Taylor coefficients at r* (Eqs. 14-17).
-        coefficients = taylor_coefficients(predicted, neighbours, self.spacing, include)
+        # 3. Taylor coefficients at r* (Eqs. 14-17); first order on the free surface.
+        coefficients = taylor_coefficients(predicted, neighbours, self.spacing, include, surface)
 
         # 4. Density at r* (Eq. 6) and the divergence of v* (walls: v_wall + (g - a_wall) dt).
         compressible = self._compressible[p.fluid] & fluid
@@ -151,15 +151,17 @@ class TimeStepper:
             "nd,nd->n", effective_gravity[dummy], predicted[dummy] - predicted[walls]
         )
         gauge = p.pressure - self.case.atmospheric_pressure
+        operator, source = self._pressure_operator(neighbours, coefficients, predicted, source, effective_gravity)
         system = ppe.assemble(
-            neighbours, include, coefficients.laplacian, p.reference_density, role, p.nearest_wall,
-            head, known, gauge, source,
+            neighbours, include, operator, role, p.nearest_wall, head, known, gauge, source,
         )
         assembled = time.perf_counter()
         solution = solve(self.solver, system.matrix, system.rhs, gauge[system.particle_of_row])
         solved = time.perf_counter()
         gauge = np.where(role == ppe.DIRICHLET, known, 0.0)
         gauge[system.particle_of_row] = solution
+        if self.numerics.clamp_negative_pressure:
+            np.maximum(gauge, 0.0, out=gauge)
         fill_dummy_pressure(predicted, p.kind, p.nearest_wall, p.reference_density, np.asarray(effective_gravity), gauge)
 
         # 6. Corrector, Eqs. (11)-(12) with Eq. (18), then the collision model.
@@ -173,6 +175,13 @@ class TimeStepper:
             )
         p.velocity[fluid] = velocity[fluid]
         p.position[fluid] = start[fluid] + dt * velocity[fluid]
+        if self.numerics.shifting > 0:
+            near_surface = surface | (np.bincount(neighbours.owners(), surface[neighbours.indices], len(p)) > 0)
+            speed = float(np.sqrt(np.max(np.sum(p.velocity[fluid] ** 2, axis=1), initial=0.0)))
+            p.position += kernels.shifting(
+                p.position, speed, fluid, near_surface, neighbours.offsets, neighbours.indices,
+                self.spacing, self.radius, self.numerics.shifting, dt,
+            )
         p.pressure = gauge + self.case.atmospheric_pressure
         p.density = density
 
@@ -196,13 +205,38 @@ class TimeStepper:
             source = density_error
         else:
             source = flow_divergence / dt + self.numerics.density_relaxation * density_error
-        # Wall rows carry no continuity source: the pressure at a wall particle is the
-        # harmonic continuation of the fluid's, with the hydrostatic dummies as its
-        # Neumann condition. A source there (the MPS habit) lets a wall particle
-        # beyond the fluid's edge, with a single fluid neighbour, turn that
-        # neighbour's motion into pressure and blow up a resting contact line.
-        source[self.particles.kind != Kind.FLUID] = 0.0
         return source
+
+    def _pressure_operator(self, neighbours, coefficients, predicted, source, effective_gravity):
+        """Per-pair coefficients and per-row sources of the pressure system.
+
+        Fluid rows: Eq. (19), a_ij = 2/(rho_i + rho_j) C_ij. Wall rows: the wall
+        pressure is the weighted mean of its fluid neighbours' pressures carried to
+        the wall by hydrostatics, p_w = sum_f a_wf (p_f + rho_f (g - a_w).(r_w - r_f)),
+        a_wf = W_wf / sum_f W_wf with W = (1 - (r/r_e)^2)^2 (the wall condition of
+        Adami et al. 2012, J. Comput. Phys. 231:7057, solved implicitly). It is exact
+        for a hydrostatic field and obeys a maximum principle, so a wall particle under
+        a thin toe cannot take a pressure beyond its neighbours'; a continuity row
+        there (the MPS habit) has one-sided Laplacian coefficients of both signs and
+        was seen to reach 34 kPa under a 2 m/s dam-break toe.
+        """
+        p = self.particles
+        owners = neighbours.owners()
+        others = neighbours.indices
+        density = p.reference_density
+        operator = coefficients.laplacian * (2.0 / (density[owners] + density[others]))
+        wall_pairs = (p.kind[owners] == Kind.WALL) & (p.kind[others] == Kind.FLUID)
+        operator[p.kind[owners] == Kind.WALL] = 0.0
+        offset = predicted[owners[wall_pairs]] - predicted[others[wall_pairs]]
+        weight = (1.0 - np.sum(offset**2, axis=1) / self.radius**2) ** 2
+        total = np.bincount(owners[wall_pairs], weight, minlength=len(p))
+        share = weight / total[owners[wall_pairs]]
+        operator[wall_pairs] = share
+        head = density[others[wall_pairs]] * np.einsum("nd,nd->n", effective_gravity[owners[wall_pairs]], offset)
+        source = source.copy()
+        is_wall = p.kind == Kind.WALL
+        source[is_wall] = -np.bincount(owners[wall_pairs], share * head, minlength=len(p))[is_wall]
+        return operator, source
 
     def _roles(self, fluid, surface, wet, fit_order):
         """PPE role of each particle and the gauge pressure of the known ones."""

@@ -1,0 +1,61 @@
+"""Probes: what a pressure sensor, a wave gauge and a surge-front tracker read.
+
+- ``pressure``: a weighted least-squares linear fit p(x) = a + b.(x - x_s) to the
+  fluid and wet wall particles within r_e of the sensor point x_s, weights
+  (1 - (r/r_e)^2)^2, read at the point (a); exact for a hydrostatic field, so a
+  sensor on a wall reads the wall pressure rather than an average over the depth
+  of the stencil. Where the fit is degenerate (fewer than dim + 1 particles, or all
+  on a line) it is the weighted average. Gauge pressure p - p_atm unless the probe
+  asks for ``absolute``; a sensor with no wet particle near reads atmospheric.
+- ``elevation``: the highest fluid particle within L0 (horizontally) of the gauge
+  position; NaN where there is none. For a lattice fill this is the filled depth.
+- ``front``: the largest x of any fluid particle.
+"""
+
+import numpy as np
+
+from pycpm.case.schema import Case
+from pycpm.operators import influence_radius
+from pycpm.particles import Kind, ParticleSet
+
+
+class Probes:
+    def __init__(self, case: Case):
+        self.case = case
+        self.names = [probe.name for probe in case.probes]
+        self.radius = influence_radius(case.particle_spacing)
+
+    def read(self, particles: ParticleSet, wet: np.ndarray) -> list[float]:
+        fluid = particles.kind == Kind.FLUID
+        sensing = fluid | ((particles.kind == Kind.WALL) & wet)
+        values = []
+        for probe in self.case.probes:
+            if probe.type == "pressure":
+                values.append(self._pressure(particles, sensing, np.asarray(probe.position), probe.absolute))
+            elif probe.type == "elevation":
+                values.append(self._elevation(particles, fluid, np.asarray(probe.position)))
+            else:
+                values.append(float(particles.position[fluid, 0].max(initial=np.nan)))
+        return values
+
+    def _pressure(self, particles, sensing, point, absolute) -> float:
+        distance = np.linalg.norm(particles.position[sensing] - point, axis=1)
+        near = distance < self.radius
+        ambient = self.case.atmospheric_pressure
+        if not near.any():
+            return ambient if absolute else 0.0
+        weight = (1.0 - (distance[near] / self.radius) ** 2) ** 2
+        pressure = particles.pressure[sensing][near]
+        offsets = (particles.position[sensing][near] - point) / self.case.particle_spacing
+        basis = np.hstack([np.ones((len(offsets), 1)), offsets])
+        root = np.sqrt(weight)[:, None]
+        fitted, _, rank, _ = np.linalg.lstsq(basis * root, pressure * root[:, 0], rcond=1e-8)
+        value = fitted[0] if rank == basis.shape[1] else np.sum(weight * pressure) / np.sum(weight)
+        return float(value) if absolute else float(value) - ambient
+
+    def _elevation(self, particles, fluid, gauge) -> float:
+        horizontal = particles.position[fluid, :-1]
+        close = np.linalg.norm(horizontal - gauge, axis=1) <= self.case.particle_spacing * (1 + 1e-9)
+        if not close.any():
+            return float("nan")
+        return float(particles.position[fluid, -1][close].max())
