@@ -12,6 +12,7 @@ from pycpm.neighbors import find_neighbours
 from pycpm.operators import influence_radius
 from pycpm.particles import Kind
 from pycpm.physics.density import weight_sums
+from pycpm.physics.free_surface import detect_free_surface
 
 WATER = {"water": {"density": 1000.0, "viscosity": 1e-3}}
 
@@ -170,10 +171,14 @@ def test_dam_break_like_tank(dim):
     chosen = np.linalg.norm(particles.position[dummy] - particles.position[particles.nearest_wall[dummy]], axis=1)
     np.testing.assert_allclose(chosen, nearest_distance, atol=1e-12)
     assert np.all(particles.nearest_wall[~dummy] == -1)
-    # Eq. (9): with these masses Eq. (6) returns the reference density at every particle.
+    # Eq. (9): with these masses Eq. (6) returns the reference density at every particle
+    # off the free surface; surface particles carry the interior mass.
     neighbours = find_neighbours(particles.position, influence_radius(spacing))
     sums = weight_sums(particles.position, neighbours, np.zeros(len(particles), bool))
-    np.testing.assert_allclose(particles.mass * sums, 1000.0, rtol=1e-12)
+    surface = detect_free_surface(particles.position, neighbours, particles.kind, particles.normal, spacing)
+    np.testing.assert_allclose(particles.mass[~surface] * sums[~surface], 1000.0, rtol=1e-12)
+    interior = (particles.kind == Kind.FLUID) & ~surface
+    np.testing.assert_allclose(particles.mass[surface], np.median(particles.mass[interior]), rtol=1e-12)
     assert particles.counts_by_kind()["fluid"] == round(np.prod(water) / spacing**dim)
 
 
@@ -184,7 +189,8 @@ def test_compressible_fluid_uses_eq10_for_density():
     air = particles.fluid == particles.fluid_names.index("air")
     neighbours = find_neighbours(particles.position, influence_radius(0.01))
     sums = weight_sums(particles.position, neighbours, air)
-    np.testing.assert_allclose(particles.mass[air] * sums[air], 1.204, rtol=1e-12)
-    np.testing.assert_allclose(particles.mass[~air] * sums[~air], 1000.0, rtol=1e-12)
+    surface = detect_free_surface(particles.position, neighbours, particles.kind, particles.normal, 0.01)
+    np.testing.assert_allclose(particles.mass[air & ~surface] * sums[air & ~surface], 1.204, rtol=1e-12)
+    np.testing.assert_allclose(particles.mass[~air & ~surface] * sums[~air & ~surface], 1000.0, rtol=1e-12)
     # A w2 sum (Eq. 10, w2(0) = 1) is of order the neighbour count, unlike the 1/re^2-scaled Eq. (7).
     assert np.median(sums[air]) < 10 < np.median(sums[~air])

@@ -44,23 +44,30 @@ def test_every_builtin_case_builds_at_coarse_resolution(name):
 
 def test_run_writes_the_output_folder(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", "dam-break", "--out", str(out), "--set", "particle_spacing=0.01", "--threads", "1"]) == 0
+    overrides = ["--set", "particle_spacing=0.01", "--set", "end_time=0.05", "--set", "output.snapshot_interval=0.025"]
+    assert main(["run", "dam-break", "--out", str(out), *overrides, "--threads", "1", "--solver", "superlu"]) == 0
     resolved = tomllib.loads((out / "case.toml").read_text())
     assert resolved["particle_spacing"] == 0.01
     assert resolved["atmospheric_pressure"] == 101300.0  # Defaults are filled in
     assert resolved["time_step"]["cfl"] == 0.2
     summary = json.loads((out / "summary.json").read_text())
     assert summary["particles"]["fluid"] == 10 * 20
-    assert summary["status"] == "initialised"
+    assert summary["status"] == "completed"
+    assert summary["simulated_time"] == pytest.approx(0.05)
+    for key in ("steps", "wall_time_s", "solver", "time_solver_s", "time_other_s", "peak_memory_mb"):
+        assert key in summary
+    probes = np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
+    assert probes.dtype.names == ("time", "front", "column_height", "P_far_wall")
+    np.testing.assert_allclose(probes["time"], np.arange(51) * 0.001, atol=1e-12)
     index = ElementTree.parse(out / "snapshots" / "particles.pvd").getroot()
     files = [d.get("file") for d in index.iter("DataSet")]
-    assert files == ["particles_000000.vtu"]
+    assert files == ["particles_000000.vtu", "particles_000001.vtu", "particles_000002.vtu"]
     arrays = _read_vtu(out / "snapshots" / files[0])
     n = sum(summary["particles"].values())
     assert arrays["points"].shape == (n * 3,)
     assert {"pressure", "velocity", "density", "kind"} <= set(arrays)
     assert np.all(arrays["pressure"] == 0.0)  # Gauge pressure at rest, before any step
-    np.testing.assert_allclose(arrays["density"], 1000.0)
+    assert np.all(arrays["density"] == 1000.0)
     image = matplotlib.image.imread(out / "particles.png")
     assert image.shape[0] > 100 and image.shape[1] > 100
     assert not list(out.rglob("*.tmp*"))  # No temporary file left behind

@@ -9,7 +9,8 @@
   asks for ``absolute``; a sensor with no wet particle near reads atmospheric.
 - ``elevation``: the highest fluid particle within L0 (horizontally) of the gauge
   position; NaN where there is none. For a lattice fill this is the filled depth.
-- ``front``: the largest x of any fluid particle.
+- ``front``: the largest x of a fluid particle that has at least dim + 1 fluid
+  neighbours, so that a droplet thrown ahead of the surge does not count.
 """
 
 import numpy as np
@@ -25,7 +26,8 @@ class Probes:
         self.names = [probe.name for probe in case.probes]
         self.radius = influence_radius(case.particle_spacing)
 
-    def read(self, particles: ParticleSet, wet: np.ndarray) -> list[float]:
+    def read(self, particles: ParticleSet, wet: np.ndarray, fluid_neighbours: np.ndarray) -> list[float]:
+        """Probe values, given the wet flags and fluid-neighbour counts of the last step."""
         fluid = particles.kind == Kind.FLUID
         sensing = fluid | ((particles.kind == Kind.WALL) & wet)
         values = []
@@ -35,7 +37,8 @@ class Probes:
             elif probe.type == "elevation":
                 values.append(self._elevation(particles, fluid, np.asarray(probe.position)))
             else:
-                values.append(float(particles.position[fluid, 0].max(initial=np.nan)))
+                bulk = fluid & (fluid_neighbours >= particles.dimensions + 1)
+                values.append(float(particles.position[bulk, 0].max()) if bulk.any() else float("nan"))
         return values
 
     def _pressure(self, particles, sensing, point, absolute) -> float:

@@ -77,7 +77,7 @@ class Simulation:
         try:
             while True:
                 if self.time >= next_probe - 1e-12 * max(1.0, next_probe):
-                    probe_file.write(self.time, self.probes.read(self.particles, self._wet()))
+                    probe_file.write(self.time, self.probes.read(self.particles, *self._flags()))
                     next_probe = interval * (math.floor(self.time / interval + 1e-9) + 1)
                 if self.time >= next_snapshot - 1e-12 * max(1.0, next_snapshot):
                     snapshots.write(self.particles, self.time)
@@ -139,9 +139,12 @@ class Simulation:
             self.warnings.append(message)
             print(f"pycpm: warning: {message}", file=sys.stderr)
 
-    def _wet(self) -> np.ndarray:
-        wet = self.stepper.diagnostics.wet
-        return wet if len(wet) == len(self.particles) else np.ones(len(self.particles), bool)
+    def _flags(self) -> tuple[np.ndarray, np.ndarray]:
+        """Wet flags and fluid-neighbour counts of the last step (before the first: all wet, all in bulk)."""
+        diagnostics, n = self.stepper.diagnostics, len(self.particles)
+        if len(diagnostics.wet) == n:
+            return diagnostics.wet, diagnostics.fluid_neighbours
+        return np.ones(n, bool), np.full(n, self.particles.dimensions + 1)
 
     def _domain_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounding box of the initial particles, widened by its own size: leaving it is a failure."""

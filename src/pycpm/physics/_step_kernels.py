@@ -136,3 +136,45 @@ def shifting(positions, speed, is_fluid, near_surface, offsets, indices, spacing
             for a in range(dim):
                 shift[i, a] *= 0.2 * spacing / length
     return shift
+
+
+@numba.njit(cache=True, parallel=True)
+def keep_off_walls(positions, velocities, kind, normal, wall_velocity, offsets, indices, clearance):
+    """Keep every fluid particle at least ``clearance`` on the fluid side of its nearest wall particle.
+
+    The distance is measured along that wall particle's normal; a particle closer
+    than that (or behind the wall) is put back at ``clearance`` and loses the part of
+    its velocity, relative to the wall, that points into the wall. It is the last line
+    of defence behind the pressure and the collision model: fluid never crosses a wall.
+    """
+    n, dim = positions.shape
+    for i in numba.prange(n):
+        if kind[i] != 0:
+            continue
+        nearest = -1
+        best = np.inf
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            if kind[j] != 1:
+                continue
+            r2 = 0.0
+            for a in range(dim):
+                d = positions[i, a] - positions[j, a]
+                r2 += d * d
+            if r2 < best:
+                best = r2
+                nearest = j
+        if nearest < 0:
+            continue
+        depth = 0.0
+        for a in range(dim):
+            depth += (positions[i, a] - positions[nearest, a]) * normal[nearest, a]
+        if depth <= -clearance:
+            continue
+        approach = 0.0
+        for a in range(dim):
+            positions[i, a] -= (depth + clearance) * normal[nearest, a]
+            approach += (velocities[i, a] - wall_velocity[nearest, a]) * normal[nearest, a]
+        if approach > 0.0:
+            for a in range(dim):
+                velocities[i, a] -= approach * normal[nearest, a]

@@ -46,6 +46,10 @@ from pycpm.physics.free_surface import detect_free_surface
 from pycpm.physics.walls import fill_dummy_pressure, wet_particles
 
 
+#: Least distance of a fluid particle from a wall, along the wall normal, in units of L0.
+WALL_CLEARANCE = 0.25
+
+
 @dataclass
 class StepTimes:
     """Wall-clock seconds spent, split as the seed's Table 2: PPE solve and everything else."""
@@ -60,6 +64,7 @@ class StepDiagnostics:
 
     surface: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     wet: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    fluid_neighbours: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # Per particle, at r*
     unknowns: int = 0
     density_error: float = 0.0  # Mean |rho* - rho0| / rho0 over interior fluid
 
@@ -182,13 +187,20 @@ class TimeStepper:
                 p.position, speed, fluid, near_surface, neighbours.offsets, neighbours.indices,
                 self.spacing, self.radius, self.numerics.shifting, dt,
             )
+        kernels.keep_off_walls(
+            p.position, p.velocity, p.kind, p.normal, p.velocity, neighbours.offsets, neighbours.indices,
+            WALL_CLEARANCE * self.spacing,
+        )
         p.pressure = gauge + self.case.atmospheric_pressure
         p.density = density
 
         self._viscous_operators = neighbours, coefficients
         interior = fluid & ~surface
+        owners = neighbours.owners()
+        fluid_pairs = fluid[owners] & fluid[neighbours.indices]
         self.diagnostics = StepDiagnostics(
             surface=surface, wet=wet, unknowns=len(system.particle_of_row),
+            fluid_neighbours=np.bincount(owners[fluid_pairs], minlength=len(p)),
             density_error=float(np.mean(np.abs(density[interior] / p.reference_density[interior] - 1.0)))
             if interior.any() else 0.0,
         )

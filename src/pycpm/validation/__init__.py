@@ -1,0 +1,12 @@
+"""Validations against experiment and theory: each runs a case, compares, tabulates and plots.
+
+``VALIDATIONS`` maps a name to its module; each module has ``run(resolution, out)``
+returning a :class:`~pycpm.validation.report.Validation`, for ``resolution`` "coarse"
+(what CI runs, minutes) or "full" (the figures of the closing notes and docs).
+"""
+
+from pycpm.validation import dam_break, hydrostatic, sloshing
+
+VALIDATIONS = {"hydrostatic": hydrostatic, "dam-break": dam_break, "sloshing": sloshing}
+
+__all__ = ["VALIDATIONS"]
