@@ -60,6 +60,18 @@ class ParticleSet:
     def counts_by_kind(self) -> dict[str, int]:
         return {k.name.lower(): self.count(k) for k in Kind}
 
+    def select(self, keep: np.ndarray) -> "ParticleSet":
+        """A new set of the rows where ``keep`` is true; a dummy must keep its wall particle."""
+        keep = np.asarray(keep, dtype=bool)
+        dummies = np.flatnonzero(keep & (self.nearest_wall >= 0))
+        if not keep[self.nearest_wall[dummies]].all():
+            raise ValueError("select() would drop the wall particle of a kept dummy")
+        new_index = np.cumsum(keep) - 1
+        rows = {f.name: getattr(self, f.name)[keep] for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray)}
+        has_wall = rows["nearest_wall"] >= 0
+        rows["nearest_wall"][has_wall] = new_index[rows["nearest_wall"][has_wall]]
+        return ParticleSet(**rows, fluid_names=self.fluid_names, wall_names=self.wall_names)
+
     def reorder(self, permutation: np.ndarray) -> None:
         """Permute all rows in place (e.g. by cell for locality), keeping cross references."""
         permutation = np.asarray(permutation)

@@ -5,13 +5,18 @@ import numpy as np
 
 FLUID = 0
 WALL = 1
+# Wall and dummy particles block the void ball within this fraction of its radius:
+# every point of the wall layers lies within 0.87 L0 of one (3D), while fluid beside a
+# wall lies a full L0 from the wall particles, so a contact-line void is still seen.
+SOLID_REACH = 0.9
 
 
 @numba.njit(cache=True, inline="always")
 def _void_at(positions, offsets, indices, kind, normal, i, direction, probe):
     """Whether the ball of radius ``probe`` centred ``probe`` along ``direction`` from
-    particle i holds no fluid particle and its centre lies at least ``probe / 2`` on
-    the fluid side of the nearest wall particle."""
+    particle i holds no fluid particle, no wall or dummy particle within
+    ``SOLID_REACH`` of its radius, and its centre lies at least ``probe / 2`` on the
+    fluid side of the nearest wall particle."""
     dim = positions.shape[1]
     c0 = positions[i, 0] + probe * direction[0]
     c1 = positions[i, 1] + probe * direction[1]
@@ -28,9 +33,12 @@ def _void_at(positions, offsets, indices, kind, normal, i, direction, probe):
         if kind[j] == FLUID:
             if r2 < limit:
                 return False
-        elif kind[j] == WALL and r2 < nearest_distance:
-            nearest_distance = r2
-            nearest_wall = j
+        else:
+            if r2 < SOLID_REACH * SOLID_REACH * limit:
+                return False
+            if kind[j] == WALL and r2 < nearest_distance:
+                nearest_distance = r2
+                nearest_wall = j
     if nearest_wall >= 0:
         w = nearest_wall
         side = (c0 - positions[w, 0]) * normal[w, 0] + (c1 - positions[w, 1]) * normal[w, 1]

@@ -7,8 +7,9 @@ and 3D and sees walls, so that a thin fluid layer on a floor is a free surface
 (number-density tests miss it, design.md §6, finding 7):
 
 A fluid particle i is on the free surface when, for some direction d, the ball of
-radius L0 centred at r_i + L0 d holds no fluid particle and its centre lies on the
-fluid side of the nearest wall particle ((c - r_w).n_w <= 0). Inside a fluid every
+radius L0 centred at c = r_i + L0 d holds no fluid particle, no wall or dummy
+particle within 0.9 L0 of c, and c lies at least L0/2 on the fluid side of the
+nearest wall particle ((c - r_w).n_w <= -L0/2). Inside a fluid every
 ball of radius L0 holds a particle (the largest empty ball of a square lattice of
 spacing L0 has radius 0.71 L0), so no interior particle is flagged; and since the
 ball may not sit inside a wall, the wall beside fluid is not a void. The directions
