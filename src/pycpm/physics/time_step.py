@@ -84,6 +84,7 @@ class TimeStepper:
         self.times = StepTimes()
         self.diagnostics = StepDiagnostics()
         self.steps = 0
+        self.last_system: ppe.PressureSystem | None = None  # The last step's pressure system, for inspection
         self._viscous_operators: tuple[NeighbourList, TaylorCoefficients] | None = None
 
     # Time-step size -------------------------------------------------------------
@@ -160,6 +161,7 @@ class TimeStepper:
         system = ppe.assemble(
             neighbours, include, operator, role, p.nearest_wall, head, known, gauge, source,
         )
+        self.last_system = system
         assembled = time.perf_counter()
         solution = solve(self.solver, system.matrix, system.rhs, gauge[system.particle_of_row])
         solved = time.perf_counter()

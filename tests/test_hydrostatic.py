@@ -1,0 +1,60 @@
+"""The resting tank, the first integration test (design.md §6): exact after one step, still for many."""
+
+import numpy as np
+import pytest
+
+from pycpm.case import load_case
+from pycpm.case.builder import build_particles
+from pycpm.particles import Kind
+from pycpm.physics.time_step import TimeStepper
+
+RHO_G = 1000.0 * 9.81
+
+
+def _tank(spacing=0.01):
+    case = load_case("hydrostatic", [f"particle_spacing={spacing}"]).case
+    return case, TimeStepper(case, build_particles(case), "superlu")
+
+
+def test_first_step_gives_exact_hydrostatic_pressure():
+    case, stepper = _tank()
+    stepper.step(0.001)
+    p = stepper.particles
+    gauge = p.pressure - case.atmospheric_pressure
+    fluid = p.kind == Kind.FLUID
+    expected = RHO_G * (0.2 - p.position[:, 1])  # The top particle layer is at H = 0.2 m
+    np.testing.assert_allclose(gauge[fluid], expected[fluid], atol=1e-9 * RHO_G * 0.2)
+    # Walls see the fluid at its predicted position, g dt^2 lower: an O(dt^2) offset.
+    wet_solid = ~fluid & stepper.diagnostics.wet
+    np.testing.assert_allclose(gauge[wet_solid], expected[wet_solid] - RHO_G * 9.81 * 0.001**2, atol=1e-6)
+    assert np.abs(p.velocity[fluid]).max() < 1e-12
+    assert stepper.diagnostics.surface.sum() == 39  # Exactly the top layer
+
+
+def test_tank_stays_still():
+    case, stepper = _tank()
+    rng = np.random.default_rng(0)
+    fluid = stepper.particles.kind == Kind.FLUID
+    stepper.particles.velocity[fluid] += rng.normal(scale=1e-6, size=(fluid.sum(), 2))
+    for _ in range(400):
+        stepper.step(0.001)
+    p = stepper.particles
+    fluid = p.kind == Kind.FLUID  # Particles are reordered by cell every 20 steps
+    # A perturbation of 1e-6 m/s neither grows nor moves the water (the contact-line
+    # mode that a continuity row at the walls grew at 3 % a step stays bounded).
+    assert np.abs(p.velocity[fluid]).max() < 5e-6
+    gauge = p.pressure - case.atmospheric_pressure
+    bottom = fluid & np.isclose(p.position[:, 1], 0.01, atol=1e-4)
+    np.testing.assert_allclose(gauge[bottom], RHO_G * 0.19, rtol=1e-4)
+
+
+def test_fluid_never_crosses_a_wall():
+    case, stepper = _tank()
+    p = stepper.particles
+    fluid = p.kind == Kind.FLUID
+    # Throw the water at the floor and the side walls at 3 m/s.
+    p.velocity[fluid] = np.where(p.position[fluid, :1] < 0.2, -3.0, 3.0) * np.array([1.0, 0.0]) + [0.0, -3.0]
+    for _ in range(60):
+        stepper.step(0.0005)
+    x, y = p.position[p.kind == Kind.FLUID].T  # Reordered every 20 steps: take the kinds anew
+    assert y.min() > 0.0 and x.min() > 0.0 and x.max() < 0.4

@@ -1,0 +1,94 @@
+"""The pressure system: every solver on the same assembled systems, a manufactured problem, failures."""
+
+import numpy as np
+import pytest
+import scipy.sparse
+
+from pycpm.case import load_case
+from pycpm.case.builder import build_particles
+from pycpm.linalg import SolverError, available_solvers, get_solver, registered_solvers, solve
+from pycpm.neighbors import find_neighbours
+from pycpm.operators import influence_radius, taylor_coefficients
+from pycpm.physics import ppe
+from pycpm.physics.time_step import TimeStepper
+
+
+def _systems():
+    systems = {}
+    for name, steps in (("hydrostatic", 1), ("dam-break", 40)):
+        case = load_case(name, ["particle_spacing=0.01"]).case
+        stepper = TimeStepper(case, build_particles(case), "superlu")
+        for _ in range(steps):
+            stepper.step(0.002)
+        systems[name] = stepper.last_system
+    return systems
+
+
+SYSTEMS = _systems()
+
+
+def test_the_registry_has_the_paper_solvers():
+    assert {"pardiso", "superlu", "gmres", "auto"} <= set(registered_solvers())
+    assert available_solvers()["superlu"] == ""
+
+
+@pytest.mark.parametrize("solver_name", [name for name, reason in available_solvers().items() if not reason])
+@pytest.mark.parametrize("system_name", sorted(SYSTEMS))
+def test_every_available_solver_solves_the_same_systems(solver_name, system_name):
+    system = SYSTEMS[system_name]
+    x = solve(get_solver(solver_name), system.matrix, system.rhs)
+    residual = np.linalg.norm(system.matrix @ x - system.rhs) / np.linalg.norm(system.rhs)
+    assert residual < 1e-8
+    reference = scipy.sparse.linalg.spsolve(system.matrix.tocsc(), system.rhs)
+    np.testing.assert_allclose(x, reference, rtol=1e-6, atol=1e-6 * np.abs(reference).max())
+
+
+def test_matrix_is_canonical_csr_with_positive_diagonal():
+    for system in SYSTEMS.values():
+        matrix = system.matrix
+        assert matrix.has_canonical_format
+        assert np.all(matrix.diagonal() > 0)
+        assert np.all(np.diff(matrix.indptr) >= 1)
+
+
+def test_singular_system_raises_a_clear_error():
+    matrix = scipy.sparse.csr_matrix(np.array([[1.0, 1.0], [1.0, 1.0]]))
+    with pytest.raises(SolverError, match="superlu"):
+        solve(get_solver("superlu"), matrix, np.array([1.0, 2.0]))
+
+
+def test_unavailable_solver_names_itself():
+    from pycpm.linalg import SolverUnavailable
+
+    with pytest.raises(SolverUnavailable, match="registered"):
+        get_solver("no-such-solver")
+
+
+def _manufactured_error(cells: int) -> float:
+    """Solve lap p = f on a perturbed unit square with p exact on a boundary band."""
+    spacing = 1.0 / cells
+    rng = np.random.default_rng(cells)
+    axis = np.arange(-2, cells + 3)
+    nodes = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    points = (nodes + rng.uniform(-0.2, 0.2, nodes.shape)) * spacing
+    exact = np.sin(np.pi * points[:, 0]) * np.sinh(points[:, 1]) + points[:, 0] ** 2
+    forcing = np.full(len(points), 2.0) - (np.pi**2 - 1.0) * np.sin(np.pi * points[:, 0]) * np.sinh(points[:, 1])
+    neighbours = find_neighbours(points, influence_radius(spacing))
+    coefficients = taylor_coefficients(points, neighbours, spacing)
+    inside = np.all((nodes >= 0) & (nodes <= cells), axis=1)
+    role = np.where(inside, ppe.UNKNOWN, ppe.DIRICHLET).astype(np.int8)
+    known = np.where(inside, 0.0, exact)
+    include = np.ones(neighbours.n_pairs, bool)
+    system = ppe.assemble(neighbours, include, coefficients.laplacian, role, np.full(len(points), -1),
+                          np.zeros(len(points)), known, np.zeros(len(points)), forcing)
+    x = solve(get_solver("superlu"), system.matrix, system.rhs)
+    return float(np.sqrt(np.mean((x - exact[system.particle_of_row]) ** 2)))
+
+
+def test_manufactured_poisson_problem_converges():
+    errors = np.array([_manufactured_error(n) for n in (16, 32, 64)])
+    orders = -np.diff(np.log(errors)) / np.log(2.0)
+    # Measured: RMS errors 7.5e-4, 1.7e-4, 4.0e-5, orders 2.17 and 2.07: the solution
+    # converges at second order although the perturbed Laplacian is first order pointwise.
+    assert errors[-1] < 1e-4
+    assert orders == pytest.approx([2.0, 2.0], abs=0.25)
