@@ -39,7 +39,36 @@ def _parser() -> argparse.ArgumentParser:
 
     cases = commands.add_parser("cases", help="list the built-in cases")
     cases.set_defaults(command=_cases)
+
+    validate = commands.add_parser("validate", help="run a validation, compare with its reference, print a table")
+    validate.add_argument("name", metavar="NAME", help=f"one of: {', '.join(_validation_names())}, or all")
+    validate.add_argument("--resolution", choices=("coarse", "full"), default="full")
+    validate.add_argument("--out", metavar="DIR", help="output folder (default: runs/validation/NAME)")
+    validate.set_defaults(command=_validate)
     return parser
+
+
+def _validation_names() -> list[str]:
+    from pycpm.validation import VALIDATIONS
+
+    return list(VALIDATIONS)
+
+
+def _validate(args) -> int:
+    from pycpm.validation import VALIDATIONS
+
+    names = list(VALIDATIONS) if args.name == "all" else [args.name]
+    for name in names:
+        if name not in VALIDATIONS:
+            raise CaseError("NAME", name, f"must be one of: {', '.join(VALIDATIONS)}, all")
+    failed = 0
+    for name in names:
+        out = Path(args.out or Path("runs") / "validation") / name if len(names) > 1 or not args.out else Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        result = VALIDATIONS[name].run(args.resolution, out)
+        print(result.table(), flush=True)
+        failed += not result.passed
+    return 1 if failed else 0
 
 
 def _cases(args) -> int:

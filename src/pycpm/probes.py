@@ -7,8 +7,13 @@
   of the stencil. Where the fit is degenerate (fewer than dim + 1 particles, or all
   on a line) it is the weighted average. Gauge pressure p - p_atm unless the probe
   asks for ``absolute``; a sensor with no wet particle near reads atmospheric.
-- ``elevation``: the highest fluid particle within L0 (horizontally) of the gauge
-  position; NaN where there is none. For a lattice fill this is the filled depth.
+- ``elevation``: the free-surface height at the gauge: among the free-surface
+  particles within 1.5 L0 (horizontally) of the gauge, those within L0 of the
+  highest, averaged with weights (1 - (d / 1.5 L0)^2)^2 of their horizontal distance
+  d; so it moves continuously with the particles, and a droplet far above does not
+  count. Before the first step, or with no surface particle there, the highest fluid
+  particle within L0; NaN where there is no fluid. For a lattice fill at rest it is
+  the filled depth.
 - ``front``: the largest x of a fluid particle that has at least dim + 1 fluid
   neighbours, so that a droplet thrown ahead of the surge does not count.
 """
@@ -26,8 +31,10 @@ class Probes:
         self.names = [probe.name for probe in case.probes]
         self.radius = influence_radius(case.particle_spacing)
 
-    def read(self, particles: ParticleSet, wet: np.ndarray, fluid_neighbours: np.ndarray) -> list[float]:
-        """Probe values, given the wet flags and fluid-neighbour counts of the last step."""
+    def read(
+        self, particles: ParticleSet, wet: np.ndarray, fluid_neighbours: np.ndarray, surface: np.ndarray
+    ) -> list[float]:
+        """Probe values, given the wet flags, fluid-neighbour counts and surface flags of the last step."""
         fluid = particles.kind == Kind.FLUID
         sensing = fluid | ((particles.kind == Kind.WALL) & wet)
         values = []
@@ -35,7 +42,7 @@ class Probes:
             if probe.type == "pressure":
                 values.append(self._pressure(particles, sensing, np.asarray(probe.position), probe.absolute))
             elif probe.type == "elevation":
-                values.append(self._elevation(particles, fluid, np.asarray(probe.position)))
+                values.append(self._elevation(particles, fluid, surface, np.asarray(probe.position)))
             else:
                 bulk = fluid & (fluid_neighbours >= particles.dimensions + 1)
                 values.append(float(particles.position[bulk, 0].max()) if bulk.any() else float("nan"))
@@ -56,9 +63,14 @@ class Probes:
         value = fitted[0] if rank == basis.shape[1] else np.sum(weight * pressure) / np.sum(weight)
         return float(value) if absolute else float(value) - ambient
 
-    def _elevation(self, particles, fluid, gauge) -> float:
-        horizontal = particles.position[fluid, :-1]
-        close = np.linalg.norm(horizontal - gauge, axis=1) <= self.case.particle_spacing * (1 + 1e-9)
-        if not close.any():
-            return float("nan")
-        return float(particles.position[fluid, -1][close].max())
+    def _elevation(self, particles, fluid, surface, gauge) -> float:
+        spacing = self.case.particle_spacing
+        horizontal = np.linalg.norm(particles.position[:, :-1] - gauge, axis=1)
+        height = particles.position[:, -1]
+        window = surface & fluid & (horizontal <= 1.5 * spacing)
+        if window.any():
+            top = window & (height >= height[window].max() - spacing)
+            weight = (1.0 - (horizontal[top] / (1.5 * spacing)) ** 2) ** 2 + 1e-12
+            return float(np.sum(weight * height[top]) / np.sum(weight))
+        column = fluid & (horizontal <= spacing * (1 + 1e-9))
+        return float(height[column].max()) if column.any() else float("nan")

@@ -59,7 +59,8 @@ class Simulation:
         self.warnings: list[str] = []
         self._bounds = self._domain_bounds()
 
-    def run(self, progress: bool | None = None) -> RunSummary:
+    def run(self, progress: bool | None = None, on_step=None) -> RunSummary:
+        """Run to the end time; ``on_step(simulation)``, if given, is called after every step."""
         case, out = self.case, self.output
         out.mkdir(parents=True, exist_ok=True)
         write_text(out / "case.toml", resolved_toml(case))
@@ -93,6 +94,8 @@ class Simulation:
                 self.stepper.step(dt)
                 self.time += dt
                 self._check_state()
+                if on_step is not None:
+                    on_step(self)
                 max_density_error = max(max_density_error, self.stepper.diagnostics.density_error)
                 bar.update(dt)
                 bar.set_postfix_str(f"step {self.stepper.steps}, dt {dt:.2e} s", refresh=False)
@@ -139,12 +142,13 @@ class Simulation:
             self.warnings.append(message)
             print(f"pycpm: warning: {message}", file=sys.stderr)
 
-    def _flags(self) -> tuple[np.ndarray, np.ndarray]:
-        """Wet flags and fluid-neighbour counts of the last step (before the first: all wet, all in bulk)."""
+    def _flags(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Wet flags, fluid-neighbour counts and surface flags of the last step (before the first:
+        all wet, all in bulk, no surface known)."""
         diagnostics, n = self.stepper.diagnostics, len(self.particles)
         if len(diagnostics.wet) == n:
-            return diagnostics.wet, diagnostics.fluid_neighbours
-        return np.ones(n, bool), np.full(n, self.particles.dimensions + 1)
+            return diagnostics.wet, diagnostics.fluid_neighbours, diagnostics.surface
+        return np.ones(n, bool), np.full(n, self.particles.dimensions + 1), np.zeros(n, bool)
 
     def _domain_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounding box of the initial particles, widened by its own size: leaving it is a failure."""

@@ -4,8 +4,10 @@
 - ``pardiso``: MKL Pardiso through pypardiso, the seed's solver (§4.1); optional
   (``pip install pycpm[pardiso]``), multithreaded by MKL.
 - ``gmres``: the seed's sequential baseline: SciPy restarted GMRES(50),
-  preconditioned by an incomplete LU (``spilu``, drop tolerance 1e-5, fill factor
-  10), relative tolerance 1e-10, warm-started from the previous pressure.
+  preconditioned by an incomplete LU (``spilu``: drop tolerance 1e-4, fill factor
+  10, no pivoting, MMD ordering of A^T + A; the default COLAMD ordering with
+  pivoting broke down as "exactly singular" on a 12.8k-unknown dam-break system),
+  relative tolerance 1e-10, warm-started from the previous pressure.
 - ``auto``: ``pardiso`` where it imports, else ``superlu``.
 """
 
@@ -46,11 +48,14 @@ class Gmres:
     name = "gmres"
     restart = 50
     relative_tolerance = 1e-10
-    drop_tolerance = 1e-5
+    drop_tolerance = 1e-4
     fill_factor = 10.0
 
     def solve(self, matrix, rhs, initial_guess=None):
-        ilu = scipy.sparse.linalg.spilu(matrix.tocsc(), drop_tol=self.drop_tolerance, fill_factor=self.fill_factor)
+        ilu = scipy.sparse.linalg.spilu(
+            matrix.tocsc(), drop_tol=self.drop_tolerance, fill_factor=self.fill_factor,
+            diag_pivot_thresh=0.0, permc_spec="MMD_AT_PLUS_A",
+        )
         preconditioner = scipy.sparse.linalg.LinearOperator(matrix.shape, ilu.solve)
         x, info = scipy.sparse.linalg.gmres(
             matrix, rhs, x0=initial_guess, rtol=self.relative_tolerance, atol=0.0,

@@ -1,0 +1,94 @@
+"""Dam break against Martin & Moyce (1952), n^2 = 2 (built-in case ``dam-break``).
+
+Surge front Z = x / a against T = t sqrt(2 g / a) for 0.5 <= T <= 3, after the one
+constant time shift |s| <= 0.2 that minimises the largest relative error (as in
+published validations: the experiment's gate release delays its clock); residual
+column height H = h / (2 a) against tau = t sqrt(g / a) for tau <= 3 (no shift); the
+far-wall pressure peak at impact, reported with the number of local maxima above
+half of it within 0.02 s (one for a clean peak). Data: pycpm/validation/data/.
+"""
+
+import time
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from pycpm.case import load_case
+from pycpm.simulation import Simulation
+from pycpm.validation.plotting import figure
+from pycpm.validation.report import Check, Validation
+
+WIDTH = 0.1  # a [m], the column width of the built-in case
+GRAVITY = 9.81
+#: End at T = 3.1 (past the last compared point); "full" is the issue's resolution (40 across).
+RESOLUTIONS = {
+    "coarse": ["particle_spacing=0.005", "end_time=0.2214"],
+    "full": ["particle_spacing=0.0025", "end_time=0.2214"],
+}
+TOLERANCE = {"coarse": 0.10, "full": 0.05}
+MAX_SHIFT = 0.2
+
+
+def reference(name: str) -> np.ndarray:
+    text = (resources.files("pycpm.validation") / "data" / name).read_text(encoding="utf-8")
+    rows = [line for line in text.splitlines() if line and not line.startswith("#")][1:]
+    return np.array([[float(v) for v in row.split(",")] for row in rows])
+
+
+def front_error(T, Z, data, max_shift=MAX_SHIFT):
+    """(shift, largest relative error) over 0.5 <= T <= 3 with the best constant shift."""
+    chosen = data[(data[:, 0] >= 0.5) & (data[:, 0] <= 3.0) & (data[:, 0] <= T.max())]
+    best = (0.0, np.inf)
+    for shift in np.linspace(-max_shift, max_shift, 81):
+        error = np.max(np.abs(np.interp(chosen[:, 0] - shift, T, Z) / chosen[:, 1] - 1.0))
+        if error < best[1]:
+            best = (float(shift), float(error))
+    return best
+
+
+def impact_peak(time_s, pressure):
+    """Peak value, its time, and local maxima above half the peak within 0.02 s of it."""
+    k = int(np.argmax(pressure))
+    near = np.abs(time_s - time_s[k]) <= 0.02
+    interior = np.zeros(len(pressure), bool)
+    interior[1:-1] = (pressure[1:-1] > pressure[:-2]) & (pressure[1:-1] >= pressure[2:])
+    maxima = int(np.count_nonzero(interior & near & (pressure > 0.5 * pressure[k])))
+    return float(pressure[k]), float(time_s[k]), maxima
+
+
+def run(resolution: str, out: Path) -> Validation:
+    case = load_case("dam-break", RESOLUTIONS[resolution]).case
+    started = time.perf_counter()
+    summary = Simulation(case, out).run(progress=False)
+    probes = np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
+    t = probes["time"]
+    T, tau = t * np.sqrt(2 * GRAVITY / WIDTH), t * np.sqrt(GRAVITY / WIDTH)
+    Z, H = probes["front"] / WIDTH, probes["column_height"] / (2 * WIDTH)
+    front_data = reference("martin_moyce_1952_front.csv")
+    height_data = reference("martin_moyce_1952_height.csv")
+    shift, front = front_error(T, Z, front_data)
+    heights = height_data[(height_data[:, 0] <= 3.0) & (height_data[:, 0] <= tau.max())]
+    height = float(np.max(np.abs(np.interp(heights[:, 0], tau, H) / heights[:, 1] - 1.0)))
+    peak, peak_time, maxima = impact_peak(t, probes["P_far_wall"])
+    tolerance = TOLERANCE[resolution]
+    checks = [
+        Check(f"front: max |Z/Z_data - 1|, 0.5 <= T <= 3, shift {shift:+.3f}", front, tolerance, "",
+              "Martin & Moyce (1952) Table 2"),
+        Check("column height: max |H/H_data - 1|, tau <= 3", height, tolerance, "", "Martin & Moyce (1952) Table 6"),
+        Check("simulation reached T = 3", 0.0 if T.max() >= 3.0 else 1.0, 0.0, "", "status " + summary.status),
+    ]
+    notes = [
+        f"{summary.particles['fluid']} fluid particles ({round(WIDTH / case.particle_spacing)} across the column), "
+        f"L0 = {case.particle_spacing} m, {summary.steps} steps, status {summary.status} {summary.reason}",
+        f"far-wall pressure peak {peak:.0f} Pa at t = {peak_time:.4f} s (T = {peak_time * np.sqrt(2 * GRAVITY / WIDTH):.2f}), "
+        f"{maxima} local maxima above half of it within 0.02 s",
+    ]
+    path = figure(
+        out / "dam_break.png", f"Dam break, L0 = {case.particle_spacing} m",
+        [("T = t sqrt(2g/a)", "Z = x_front / a", [(T + shift, Z, f"pycpm (shifted {shift:+.2f})"),
+                                                   (front_data[:, 0], front_data[:, 1], "Martin & Moyce 1952")]),
+         ("tau = t sqrt(g/a)", "H = h / 2a", [(tau, H, "pycpm"), (height_data[:, 0], height_data[:, 1], "Martin & Moyce 1952")]),
+         ("t [s]", "far-wall gauge pressure [Pa]", [(t, probes["P_far_wall"], "pycpm, P at (0.4, 0.01)")])],
+    )
+    return Validation("dam-break", resolution, checks, path, time.perf_counter() - started, notes)

@@ -1,0 +1,60 @@
+"""Hydrostatics: water at rest in an open tank (built-in case ``hydrostatic``).
+
+Checks: the pressure along a vertical line grows at rho g (fitted slope within 1 %);
+the bottom pressure is rho g H within 2 %, H = 0.2 m the filled depth (the top
+particle layer, where the PPE imposes atmospheric pressure); the water stays still
+(max speed below 0.01 sqrt(g H) after 0.2 s); no pressure oscillation at the bottom
+probe (standard deviation over the second half of the run below 1 % of rho g H).
+"""
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pycpm.case import load_case
+from pycpm.particles import Kind
+from pycpm.simulation import Simulation
+from pycpm.validation.report import Check, Validation
+from pycpm.validation.plotting import figure
+
+RESOLUTIONS = {"coarse": ["particle_spacing=0.01", "end_time=0.5"], "full": ["particle_spacing=0.005", "end_time=1.0"]}
+DEPTH = 0.2
+
+
+def run(resolution: str, out: Path) -> Validation:
+    case = load_case("hydrostatic", RESOLUTIONS[resolution]).case
+    rho_g = case.fluids["water"].density * -case.gravity[-1]
+    started = time.perf_counter()
+    simulation = Simulation(case, out)
+    speeds = []
+
+    def record(sim):
+        fluid = sim.particles.kind == Kind.FLUID
+        speeds.append((sim.time, float(np.linalg.norm(sim.particles.velocity[fluid], axis=1).max())))
+
+    summary = simulation.run(progress=False, on_step=record)
+    probes = np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
+    p = simulation.particles
+    column = (p.kind == Kind.FLUID) & (np.abs(p.position[:, 0] - 0.2) <= case.particle_spacing)
+    slope = np.polyfit(p.position[column, 1], p.pressure[column] - case.atmospheric_pressure, 1)[0]
+    late = probes["time"] >= 0.5 * case.end_time
+    bottom = probes["P_bottom"][late]
+    speeds = np.array(speeds)
+    settled = speeds[speeds[:, 0] >= 0.2, 1].max()
+    limit = 0.01 * np.sqrt(-case.gravity[-1] * DEPTH)
+    checks = [
+        Check("pressure slope / (rho g) - 1", -slope / rho_g - 1.0, 0.01, "", "rho g"),
+        Check("bottom pressure / (rho g H) - 1", bottom.mean() / (rho_g * DEPTH) - 1.0, 0.02, "", "rho g H"),
+        Check("max speed after 0.2 s / (0.01 sqrt(gH))", settled / limit, 1.0, "", "0"),
+        Check("bottom pressure std / (rho g H)", bottom.std() / (rho_g * DEPTH), 0.01, "", "0"),
+    ]
+    path = figure(
+        out / "hydrostatic.png", "Hydrostatic tank",
+        [("time [s]", "bottom gauge pressure [Pa]", [(probes["time"], probes["P_bottom"], "pycpm"),
+                                                     (probes["time"], np.full(len(probes), rho_g * DEPTH), "rho g H")]),
+         ("gauge pressure [Pa]", "y [m]", [(p.pressure[column] - case.atmospheric_pressure, p.position[column, 1], "pycpm"),
+                                            (rho_g * (DEPTH - np.array([0, DEPTH])), np.array([0, DEPTH]), "rho g (H - y)")])],
+    )
+    notes = [f"{summary.particles['fluid']} fluid particles, L0 = {case.particle_spacing} m, status {summary.status}"]
+    return Validation("hydrostatic", resolution, checks, path, time.perf_counter() - started, notes)

@@ -1,0 +1,57 @@
+"""Free sloshing period against linear theory (built-in case ``sloshing-release``).
+
+The tank of length L = 0.4 m, depth h = 0.2 m, is released from rest with a linearly
+tilted surface (amplitude 0.02 h); the first mode has omega^2 = g k tanh(k h),
+k = pi / L. The period is measured at the gauge near the left wall from the upward
+zero crossings of the elevation about its mean, over at least three periods.
+"""
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pycpm.case import load_case
+from pycpm.simulation import Simulation
+from pycpm.validation.plotting import figure
+from pycpm.validation.report import Check, Validation
+
+RESOLUTIONS = {"coarse": ["particle_spacing=0.01"], "full": ["particle_spacing=0.005"]}
+LENGTH, DEPTH, GRAVITY = 0.4, 0.2, 9.81
+
+
+def theory_period() -> float:
+    k = np.pi / LENGTH
+    return float(2 * np.pi / np.sqrt(GRAVITY * k * np.tanh(k * DEPTH)))
+
+
+def measured_period(time_s, elevation):
+    """Mean period from the upward zero crossings (linearly interpolated) of elevation - mean."""
+    signal = elevation - elevation.mean()
+    rising = np.flatnonzero((signal[:-1] < 0) & (signal[1:] >= 0))
+    crossings = time_s[rising] - signal[rising] * (time_s[rising + 1] - time_s[rising]) / (
+        signal[rising + 1] - signal[rising]
+    )
+    if len(crossings) < 2:
+        return float("nan"), 0
+    return float((crossings[-1] - crossings[0]) / (len(crossings) - 1)), len(crossings) - 1
+
+
+def run(resolution: str, out: Path) -> Validation:
+    case = load_case("sloshing-release", RESOLUTIONS[resolution]).case
+    started = time.perf_counter()
+    summary = Simulation(case, out).run(progress=False)
+    probes = np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
+    t, elevation = probes["time"], probes["gauge_left"]
+    period, cycles = measured_period(t, elevation)
+    expected = theory_period()
+    checks = [
+        Check(f"period / theory - 1 over {cycles} periods", period / expected - 1.0, 0.03, "",
+              f"linear theory {expected:.4f} s"),
+        Check("periods measured >= 3", 0.0 if cycles >= 3 else 1.0, 0.0, "", ""),
+    ]
+    notes = [f"{summary.particles['fluid']} fluid particles, L0 = {case.particle_spacing} m, measured period "
+             f"{period:.4f} s, status {summary.status} {summary.reason}"]
+    path = figure(out / "sloshing.png", "Free sloshing, first mode",
+                  [("t [s]", "elevation at x = 0.005 m [m]", [(t, elevation, "pycpm")])])
+    return Validation("sloshing", resolution, checks, path, time.perf_counter() - started, notes)
