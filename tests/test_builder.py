@@ -19,10 +19,18 @@ WATER = {"water": {"density": 1000.0, "viscosity": 1e-3}}
 
 def _case(dim=2, regions=None, walls=None, spacing=0.01, fluids=None):
     vertical = [0.0] * (dim - 1) + [-9.81]
-    return validate_case({
-        "name": "t", "dimensions": dim, "particle_spacing": spacing, "end_time": 1.0, "gravity": vertical,
-        "fluids": fluids or WATER, "regions": regions, "walls": walls or [],
-    })
+    return validate_case(
+        {
+            "name": "t",
+            "dimensions": dim,
+            "particle_spacing": spacing,
+            "end_time": 1.0,
+            "gravity": vertical,
+            "fluids": fluids or WATER,
+            "regions": regions,
+            "walls": walls or [],
+        }
+    )
 
 
 def _minimum_separation(points):
@@ -154,8 +162,11 @@ def test_polyline_solid_band_has_no_gaps():
 def test_dam_break_like_tank(dim):
     upper = [0.2, 0.1, 0.12][:dim]
     water = [0.05, 0.05, 0.08][:dim]
-    case = _case(dim, regions=[{"fluid": "water", "box": [[0.0] * dim, water]}],
-                 walls=[{"name": "tank", "box": [[0.0] * dim, upper], "open": ["top"]}])
+    case = _case(
+        dim,
+        regions=[{"fluid": "water", "box": [[0.0] * dim, water]}],
+        walls=[{"name": "tank", "box": [[0.0] * dim, upper], "open": ["top"]}],
+    )
     particles = build_particles(case)
     spacing = case.particle_spacing
     solid = particles.kind != Kind.FLUID

@@ -58,14 +58,31 @@ ERRORS = [
     ("3D axis in 2D", _edit(["motions", "shake", "axis"], "z"), "motions.shake.axis", "3D key"),
     ("inverted box", _edit(["regions", 0, "box"], [[0.1, 0.0], [0.0, 0.1]]), "regions[0].box", "below"),
     ("box and polygon", _edit(["regions", 0, "polygon"], [[0, 0], [1, 0], [0, 1]]), "regions[0]", "exactly one"),
-    ("self-intersecting polygon", _edit(["regions", 0], {"fluid": "water", "polygon": [[0, 0], [0.1, 0.1], [0.1, 0], [0, 0.1]]}),
-     "regions[0].polygon", "intersect"),
-    ("front with position", _edit(["probes", 0], {"name": "F", "type": "front", "position": [0.1]}), "probes[0].position", "no position"),
-    ("elevation position length", _edit(["probes", 0], {"name": "E", "type": "elevation", "position": [0.1, 0.1]}),
-     "probes[0].position", "1 component"),
+    (
+        "self-intersecting polygon",
+        _edit(["regions", 0], {"fluid": "water", "polygon": [[0, 0], [0.1, 0.1], [0.1, 0], [0, 0.1]]}),
+        "regions[0].polygon",
+        "intersect",
+    ),
+    (
+        "front with position",
+        _edit(["probes", 0], {"name": "F", "type": "front", "position": [0.1]}),
+        "probes[0].position",
+        "no position",
+    ),
+    (
+        "elevation position length",
+        _edit(["probes", 0], {"name": "E", "type": "elevation", "position": [0.1, 0.1]}),
+        "probes[0].position",
+        "1 component",
+    ),
     ("probe on unknown wall", _edit(["probes", 0, "wall"], "flap"), "probes[0].wall", "tank"),
-    ("stop before start", _edit(["motions", "shake"], BASE["motions"]["shake"] | {"start": 2.0, "stop": 1.0}),
-     "motions.shake.stop", "greater than start"),
+    (
+        "stop before start",
+        _edit(["motions", "shake"], BASE["motions"]["shake"] | {"start": 2.0, "stop": 1.0}),
+        "motions.shake.stop",
+        "greater than start",
+    ),
 ]
 
 

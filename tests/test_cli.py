@@ -86,8 +86,12 @@ def test_resolved_case_loads_back_to_the_same_case(tmp_path):
 def test_overrides_by_name_index_and_alias():
     case = load_case(
         "dam-break",
-        ["probe.front.name=surge", "regions.0.box=[[0.0, 0.0], [0.05, 0.1]]", "walls.tank.open=['top', 'x+']",
-         "description=quick"],
+        [
+            "probe.front.name=surge",
+            "regions.0.box=[[0.0, 0.0], [0.05, 0.1]]",
+            "walls.tank.open=['top', 'x+']",
+            "description=quick",
+        ],
     ).case
     assert case.probes[0].name == "surge"
     assert case.regions[0].box == [[0.0, 0.0], [0.05, 0.1]]
@@ -98,30 +102,60 @@ def test_overrides_by_name_index_and_alias():
 def test_case_accepts_every_documented_example_key():
     """The example of the core issue's case file, all keys at once, 2D and its 3D analogue."""
     example = {
-        "name": "dam-break", "dimensions": 2, "particle_spacing": 0.005, "end_time": 1.0,
-        "gravity": [0.0, -9.81], "atmospheric_pressure": 101300.0,
+        "name": "dam-break",
+        "dimensions": 2,
+        "particle_spacing": 0.005,
+        "end_time": 1.0,
+        "gravity": [0.0, -9.81],
+        "atmospheric_pressure": 101300.0,
         "time_step": {"cfl": 0.2, "max": 0.001},
-        "fluids": {"water": {"density": 1000.0, "viscosity": 0.001},
-                   "air": {"density": 1.204, "viscosity": 1.983e-5, "compressible": True, "gamma": 1.4}},
-        "regions": [{"fluid": "water", "box": [[0.0, 0.0], [0.146, 0.292]]},
-                    {"fluid": "water", "polygon": [[0, 0], [0.8, 0], [0.8, 0.205], [0, 0.195]]}],
-        "walls": [{"name": "tank", "box": [[0.0, 0.0], [0.584, 0.4]], "open": ["y+"], "motion": "shake"},
-                  {"name": "slope", "polyline": [[0.3, 0.0], [0.5, 0.1]]}],
-        "motions": {"shake": {"type": "translation", "axis": "x", "amplitude": 0.002, "omega": 5.0,
-                              "phase": 0.0, "start": 0.0, "stop": 1.25}},
-        "probes": [{"name": "P1", "type": "pressure", "position": [0.584, 0.016]},
-                   {"name": "G1", "type": "elevation", "position": [0.3]},
-                   {"name": "F", "type": "front"}],
+        "fluids": {
+            "water": {"density": 1000.0, "viscosity": 0.001},
+            "air": {"density": 1.204, "viscosity": 1.983e-5, "compressible": True, "gamma": 1.4},
+        },
+        "regions": [
+            {"fluid": "water", "box": [[0.0, 0.0], [0.146, 0.292]]},
+            {"fluid": "water", "polygon": [[0, 0], [0.8, 0], [0.8, 0.205], [0, 0.195]]},
+        ],
+        "walls": [
+            {"name": "tank", "box": [[0.0, 0.0], [0.584, 0.4]], "open": ["y+"], "motion": "shake"},
+            {"name": "slope", "polyline": [[0.3, 0.0], [0.5, 0.1]]},
+        ],
+        "motions": {
+            "shake": {
+                "type": "translation",
+                "axis": "x",
+                "amplitude": 0.002,
+                "omega": 5.0,
+                "phase": 0.0,
+                "start": 0.0,
+                "stop": 1.25,
+            }
+        },
+        "probes": [
+            {"name": "P1", "type": "pressure", "position": [0.584, 0.016]},
+            {"name": "G1", "type": "elevation", "position": [0.3]},
+            {"name": "F", "type": "front"},
+        ],
         "output": {"probe_interval": 0.001, "snapshot_interval": 0.02},
     }
     assert validate_case(example).dimensions == 2
     three = example | {
-        "dimensions": 3, "gravity": [0.0, 0.0, -9.81],
+        "dimensions": 3,
+        "gravity": [0.0, 0.0, -9.81],
         "regions": [{"fluid": "water", "box": [[0.0, 0.0, 0.0], [0.1, 0.1, 0.1]]}],
         "walls": [{"name": "tank", "box": [[0.0, 0.0, 0.0], [0.5, 0.3, 0.4]], "open": ["z+"], "motion": "roll"}],
-        "motions": {"roll": {"type": "rotation", "pivot": [0.25, 0.15, 0.0],
-                             "roll": {"amplitude": 3.0, "omega": 5.969}, "pitch": {"amplitude": 3.0, "omega": 5.969}}},
-        "probes": [{"name": "P1", "type": "pressure", "position": [0.5, 0.15, 0.05], "wall": "tank"},
-                   {"name": "G1", "type": "elevation", "position": [0.1, 0.1]}],
+        "motions": {
+            "roll": {
+                "type": "rotation",
+                "pivot": [0.25, 0.15, 0.0],
+                "roll": {"amplitude": 3.0, "omega": 5.969},
+                "pitch": {"amplitude": 3.0, "omega": 5.969},
+            }
+        },
+        "probes": [
+            {"name": "P1", "type": "pressure", "position": [0.5, 0.15, 0.05], "wall": "tank"},
+            {"name": "G1", "type": "elevation", "position": [0.1, 0.1]},
+        ],
     }
     assert validate_case(three).dimensions == 3

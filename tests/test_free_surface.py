@@ -19,11 +19,18 @@ def _flags(particles):
 
 
 def _case(dim, regions, walls, fluids=None):
-    return validate_case({
-        "name": "shape", "dimensions": dim, "particle_spacing": SPACING, "end_time": 1.0,
-        "gravity": [0.0] * (dim - 1) + [-9.81], "regions": regions, "walls": walls,
-        "fluids": fluids or {"water": {"density": 1000.0, "viscosity": 1e-3}},
-    })
+    return validate_case(
+        {
+            "name": "shape",
+            "dimensions": dim,
+            "particle_spacing": SPACING,
+            "end_time": 1.0,
+            "gravity": [0.0] * (dim - 1) + [-9.81],
+            "regions": regions,
+            "walls": walls,
+            "fluids": fluids or {"water": {"density": 1000.0, "viscosity": 1e-3}},
+        }
+    )
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -31,7 +38,9 @@ def test_resting_block_flags_exactly_its_top_layer(dim):
     width = [0.2, 0.1][: dim - 1]
     box = [[0.0] * dim, width + [0.1]]
     tank = [[0.0] * dim, width + [0.2]]
-    particles = build_particles(_case(dim, [{"fluid": "water", "box": box}], [{"name": "tank", "box": tank, "open": ["top"]}]))
+    particles = build_particles(
+        _case(dim, [{"fluid": "water", "box": box}], [{"name": "tank", "box": tank, "open": ["top"]}])
+    )
     surface = _flags(particles)
     fluid = particles.kind == Kind.FLUID
     top = fluid & np.isclose(particles.position[:, -1], 0.1)
@@ -41,12 +50,14 @@ def test_resting_block_flags_exactly_its_top_layer(dim):
 
 def test_block_with_a_cavity_flags_the_cavity_rim():
     water = {"water": {"density": 1000.0, "viscosity": 1e-3}, "void": {"density": 1000.0, "viscosity": 1e-3}}
-    particles = build_particles(_case(
-        2,
-        [{"fluid": "water", "box": [[0.0, 0.0], [0.3, 0.2]]}],
-        [{"name": "tank", "box": [[0.0, 0.0], [0.3, 0.3]], "open": ["top"]}],
-        water,
-    ))
+    particles = build_particles(
+        _case(
+            2,
+            [{"fluid": "water", "box": [[0.0, 0.0], [0.3, 0.2]]}],
+            [{"name": "tank", "box": [[0.0, 0.0], [0.3, 0.3]], "open": ["top"]}],
+            water,
+        )
+    )
     # Empty a 4 x 3 cavity in the middle of the block.
     inside = np.all((particles.position > [0.12, 0.07]) & (particles.position < [0.17, 0.11]), axis=1)
     cavity = particles.position[inside & (particles.kind == Kind.FLUID)]

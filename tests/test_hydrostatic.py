@@ -1,7 +1,6 @@
 """The resting tank, the first integration test (design.md §6): exact after one step, still for many."""
 
 import numpy as np
-import pytest
 
 from pycpm.case import load_case
 from pycpm.case.builder import build_particles

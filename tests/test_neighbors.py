@@ -18,7 +18,9 @@ def _brute_force(points, radius):
 
 
 def _rows(neighbours):
-    return [neighbours.indices[neighbours.offsets[i] : neighbours.offsets[i + 1]] for i in range(neighbours.n_particles)]
+    return [
+        neighbours.indices[neighbours.offsets[i] : neighbours.offsets[i + 1]] for i in range(neighbours.n_particles)
+    ]
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -72,11 +72,18 @@ def test_quadratics_exact_next_to_walls(dim):
     """Fluid next to the wall and dummy layers of a container, perturbed by 0.25 L0."""
     box = [[0.0] * dim, [0.1] * (dim - 1) + [0.08]]
     spacing = 0.01
-    case = validate_case({
-        "name": "walls", "dimensions": dim, "particle_spacing": spacing, "end_time": 1.0,
-        "gravity": [0.0] * (dim - 1) + [-9.81], "fluids": {"water": {"density": 1000.0, "viscosity": 1e-3}},
-        "regions": [{"fluid": "water", "box": box}], "walls": [{"name": "tank", "box": box}],
-    })
+    case = validate_case(
+        {
+            "name": "walls",
+            "dimensions": dim,
+            "particle_spacing": spacing,
+            "end_time": 1.0,
+            "gravity": [0.0] * (dim - 1) + [-9.81],
+            "fluids": {"water": {"density": 1000.0, "viscosity": 1e-3}},
+            "regions": [{"fluid": "water", "box": box}],
+            "walls": [{"name": "tank", "box": box}],
+        }
+    )
     particles = build_particles(case)
     rng = np.random.default_rng(11)
     points = particles.position.copy()
@@ -100,7 +107,10 @@ def _smooth_field_errors(dim, cells, perturbation):
     parts = [w(k * points[:, a]) for a, w in enumerate(waves)]
     values = np.prod(parts, axis=0)
     exact_gradient = np.stack(
-        [k * slopes[a](k * points[:, a]) * np.prod([parts[b] for b in range(dim) if b != a], axis=0) for a in range(dim)],
+        [
+            k * slopes[a](k * points[:, a]) * np.prod([parts[b] for b in range(dim) if b != a], axis=0)
+            for a in range(dim)
+        ],
         axis=1,
     )
     exact_laplacian = -dim * k * k * values
@@ -140,11 +150,17 @@ def test_convergence_orders_3d():
 
 def test_fallbacks_never_give_nan():
     spacing = 0.01
-    points = np.array([
-        [0.0, 0.0], [0.01, 0.0], [0.02, 0.0],  # Colinear: no second direction
-        [1.0, 1.0],  # Isolated
-        [2.0, 2.0], [2.01, 2.0], [2.0, 2.01],  # Three points: a linear fit, no second order
-    ])
+    points = np.array(
+        [
+            [0.0, 0.0],
+            [0.01, 0.0],
+            [0.02, 0.0],  # Colinear: no second direction
+            [1.0, 1.0],  # Isolated
+            [2.0, 2.0],
+            [2.01, 2.0],
+            [2.0, 2.01],  # Three points: a linear fit, no second order
+        ]
+    )
     neighbours = find_neighbours(points, influence_radius(spacing))
     coefficients = taylor_coefficients(points, neighbours, spacing)
     assert coefficients.fit_order.tolist() == [0, 0, 0, 0, 1, 1, 1]
@@ -177,11 +193,15 @@ def test_two_phase_forms(lattice):
     uniform = np.full(len(points), 1000.0)
     np.testing.assert_allclose(
         two_phase_gradient(coefficients, neighbours, pressure, uniform),
-        gradient(coefficients, neighbours, pressure) / 1000.0, rtol=1e-12, atol=1e-15,
+        gradient(coefficients, neighbours, pressure) / 1000.0,
+        rtol=1e-12,
+        atol=1e-15,
     )
     np.testing.assert_allclose(
         two_phase_laplacian(coefficients, neighbours, pressure, uniform),
-        laplacian(coefficients, neighbours, pressure) / 1000.0, rtol=1e-12, atol=1e-12,
+        laplacian(coefficients, neighbours, pressure) / 1000.0,
+        rtol=1e-12,
+        atol=1e-12,
     )
     # Density jump (water below y = 0.06, air above): each pair weighted by 2/(rho_i + rho_j).
     density = np.where(points[:, 1] < 0.06, 1000.0, 1.204)
@@ -222,7 +242,9 @@ def test_excluded_pairs_leave_the_fit(lattice):
     full = coefficients.fit_order == 2
     grad = gradient(coefficients, neighbours, values)
     np.testing.assert_allclose(grad[full & lower_rows], exact_gradient(points)[full & lower_rows], rtol=1e-7, atol=1e-8)
-    np.testing.assert_allclose(laplacian(coefficients, neighbours, values)[full & lower_rows], exact_laplacian, rtol=1e-7)
+    np.testing.assert_allclose(
+        laplacian(coefficients, neighbours, values)[full & lower_rows], exact_laplacian, rtol=1e-7
+    )
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -235,7 +257,14 @@ def test_divergence_and_vector_laplacian_exact_for_quadratic_fields(dim, lattice
     vectors = np.stack([f(points) for f, _, _ in fields], axis=1)
     interior = np.all((nodes >= 2) & (nodes <= cells - 2), axis=1)
     exact_divergence = sum(g(points)[:, a] for a, (_, g, _) in enumerate(fields))
-    np.testing.assert_allclose(divergence(coefficients, neighbours, vectors)[interior], exact_divergence[interior],
-                               rtol=1e-8, atol=1e-8 * np.abs(exact_divergence).max())
-    np.testing.assert_allclose(vector_laplacian(coefficients, neighbours, vectors)[interior],
-                               np.tile([lap for _, _, lap in fields], (interior.sum(), 1)), rtol=1e-8)
+    np.testing.assert_allclose(
+        divergence(coefficients, neighbours, vectors)[interior],
+        exact_divergence[interior],
+        rtol=1e-8,
+        atol=1e-8 * np.abs(exact_divergence).max(),
+    )
+    np.testing.assert_allclose(
+        vector_laplacian(coefficients, neighbours, vectors)[interior],
+        np.tile([lap for _, _, lap in fields], (interior.sum(), 1)),
+        rtol=1e-8,
+    )

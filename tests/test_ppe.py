@@ -79,8 +79,17 @@ def _manufactured_error(cells: int) -> float:
     role = np.where(inside, ppe.UNKNOWN, ppe.DIRICHLET).astype(np.int8)
     known = np.where(inside, 0.0, exact)
     include = np.ones(neighbours.n_pairs, bool)
-    system = ppe.assemble(neighbours, include, coefficients.laplacian, role, np.full(len(points), -1),
-                          np.zeros(len(points)), known, np.zeros(len(points)), forcing)
+    system = ppe.assemble(
+        neighbours,
+        include,
+        coefficients.laplacian,
+        role,
+        np.full(len(points), -1),
+        np.zeros(len(points)),
+        known,
+        np.zeros(len(points)),
+        forcing,
+    )
     x = solve(get_solver("superlu"), system.matrix, system.rhs)
     return float(np.sqrt(np.mean((x - exact[system.particle_of_row]) ** 2)))
 

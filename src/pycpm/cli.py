@@ -30,7 +30,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("case", metavar="CASE", help="path to a case file, or a built-in case name")
     run.add_argument("--out", metavar="DIR", help="output folder (default: output.directory or runs/NAME)")
     run.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override a case key by its dotted path, e.g. particle_spacing=0.004 or probes.P1.position=[0.4,0.01]",
     )
     run.add_argument("--threads", type=int, metavar="N", help="threads for the parallel kernels")
@@ -90,9 +94,13 @@ def _run(args) -> int:
     out = Path(args.out or case.output.directory or Path("runs") / case.name)
     simulation = Simulation(case, out, solver)
     summary = simulation.run()
-    figure = plot_particles(simulation.particles, out / "particles.png",
-                            f"{case.name}: t = {summary.simulated_time:.3f} s", colour="pressure",
-                            atmospheric_pressure=case.atmospheric_pressure)
+    figure = plot_particles(
+        simulation.particles,
+        out / "particles.png",
+        f"{case.name}: t = {summary.simulated_time:.3f} s",
+        colour="pressure",
+        atmospheric_pressure=case.atmospheric_pressure,
+    )
     counts = summary.particles
     print(
         f"{case.name}: {summary.status} at t = {summary.simulated_time:.4g} s after {summary.steps} steps, "

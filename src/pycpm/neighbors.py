@@ -78,9 +78,7 @@ def find_neighbours(positions: np.ndarray, influence_radius: float) -> Neighbour
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     grid = _cell_grid(positions, influence_radius)
     radius_squared = float(influence_radius) ** 2
-    counts = kernels.count_neighbours(
-        positions, grid.cells, grid.order, grid.starts, grid.stencil, radius_squared
-    )
+    counts = kernels.count_neighbours(positions, grid.cells, grid.order, grid.starts, grid.stencil, radius_squared)
     offsets = np.zeros(len(positions) + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     indices = kernels.fill_neighbours(

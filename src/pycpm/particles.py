@@ -67,7 +67,9 @@ class ParticleSet:
         if not keep[self.nearest_wall[dummies]].all():
             raise ValueError("select() would drop the wall particle of a kept dummy")
         new_index = np.cumsum(keep) - 1
-        rows = {f.name: getattr(self, f.name)[keep] for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray)}
+        rows = {
+            f.name: getattr(self, f.name)[keep] for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray)
+        }
         has_wall = rows["nearest_wall"] >= 0
         rows["nearest_wall"][has_wall] = new_index[rows["nearest_wall"][has_wall]]
         return ParticleSet(**rows, fluid_names=self.fluid_names, wall_names=self.wall_names)

@@ -22,8 +22,13 @@ def plot_particles(
     size = max(0.5, min(8.0, 2.0e4 / max(1, len(particles))))
     if colour == "pressure":
         shown = particles.kind != Kind.DUMMY
-        points = axes.scatter(*particles.position[shown].T, s=size, linewidths=0, cmap="viridis",
-                              c=particles.pressure[shown] - atmospheric_pressure)
+        points = axes.scatter(
+            *particles.position[shown].T,
+            s=size,
+            linewidths=0,
+            cmap="viridis",
+            c=particles.pressure[shown] - atmospheric_pressure,
+        )
         figure.colorbar(points, ax=axes, label="gauge pressure [Pa]")
         return _finish(figure, axes, path, title, dim, legend=False)
     for kind, (colour_name, label) in _STYLE.items():

@@ -137,8 +137,10 @@ class Simulation:
     def _check_fixed_step(self, stable: float) -> None:
         fixed = self.case.time_step.fixed
         if fixed is not None and fixed > stable:
-            message = (f"time_step.fixed = {fixed:g} s exceeds the stable step {stable:.3g} s of Eq. (13) "
-                       f"at the start; the CFL number there is {self.case.time_step.cfl * fixed / stable:.2f}")
+            message = (
+                f"time_step.fixed = {fixed:g} s exceeds the stable step {stable:.3g} s of Eq. (13) "
+                f"at the start; the CFL number there is {self.case.time_step.cfl * fixed / stable:.2f}"
+            )
             self.warnings.append(message)
             print(f"pycpm: warning: {message}", file=sys.stderr)
 
@@ -162,21 +164,28 @@ class Simulation:
         for name in ("position", "velocity", "pressure"):
             values = getattr(p, name)
             if not np.all(np.isfinite(values)):
-                raise SimulationFailure(f"{name} became NaN or inf at t = {self.time:.6g} s "
-                                        f"(step {self.stepper.steps}); try a smaller time_step.cfl")
+                raise SimulationFailure(
+                    f"{name} became NaN or inf at t = {self.time:.6g} s "
+                    f"(step {self.stepper.steps}); try a smaller time_step.cfl"
+                )
         low, high = self._bounds
         outside = fluid & np.any((p.position < low) | (p.position > high), axis=1)
         if outside.any():
             where = p.position[np.flatnonzero(outside)[0]]
-            raise SimulationFailure(f"{outside.sum()} fluid particles left the domain at t = {self.time:.6g} s "
-                                    f"(one at {np.round(where, 4).tolist()}); try a smaller time_step.cfl")
+            raise SimulationFailure(
+                f"{outside.sum()} fluid particles left the domain at t = {self.time:.6g} s "
+                f"(one at {np.round(where, 4).tolist()}); try a smaller time_step.cfl"
+            )
 
     def _log(self, dt: float, started: float) -> None:
         elapsed = time.perf_counter() - started
         rate = self.stepper.steps / max(elapsed, 1e-9)
         remaining = (self.case.end_time - self.time) / max(self.time, 1e-12) * elapsed
-        print(f"t = {self.time:.4f} s of {self.case.end_time:g} s, step {self.stepper.steps}, dt = {dt:.3e} s, "
-              f"{rate:.1f} steps/s, ETA {remaining:.0f} s", flush=True)
+        print(
+            f"t = {self.time:.4f} s of {self.case.end_time:g} s, step {self.stepper.steps}, dt = {dt:.3e} s, "
+            f"{rate:.1f} steps/s, ETA {remaining:.0f} s",
+            flush=True,
+        )
 
 
 _BAR = "{l_bar}{bar}| {n:.4f}/{total:.4f} s [{elapsed}<{remaining}, {postfix}]"

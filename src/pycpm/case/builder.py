@@ -40,8 +40,11 @@ def build_particles(case: Case) -> ParticleSet:
             keep &= surface_distance(wall, fluid_position, dim) >= MIN_SEPARATION * spacing * (1.0 - 1e-9)
         fluid_position, fluid_index = fluid_position[keep], fluid_index[keep]
     if len(fluid_position) == 0:
-        raise CaseError("regions", [r.model_dump(exclude_none=True) for r in case.regions],
-                        "hold no fluid particle inside the walls; check the boxes against particle_spacing")
+        raise CaseError(
+            "regions",
+            [r.model_dump(exclude_none=True) for r in case.regions],
+            "hold no fluid particle inside the walls; check the boxes against particle_spacing",
+        )
 
     n_fluid = len(fluid_position)
     solid_nearest = np.concatenate(nearest) if nearest else np.zeros(0, dtype=np.int64)

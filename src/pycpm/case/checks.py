@@ -97,16 +97,22 @@ def _check_rotation(key: str, motion: Rotation, dim: int) -> None:
     if dim == 2:
         for extra in ("roll", "pitch"):
             if getattr(motion, extra) is not None:
-                raise CaseError(f"{key}.{extra}", getattr(motion, extra).model_dump(),
-                                "is a 3D key; a 2D rotation takes amplitude, omega and phase")
+                raise CaseError(
+                    f"{key}.{extra}",
+                    getattr(motion, extra).model_dump(),
+                    "is a 3D key; a 2D rotation takes amplitude, omega and phase",
+                )
         for needed in ("amplitude", "omega"):
             if getattr(motion, needed) is None:
                 raise CaseError(f"{key}.{needed}", None, "a 2D rotation needs amplitude [deg] and omega [rad/s]")
     else:
         for extra in ("amplitude", "omega"):
             if getattr(motion, extra) is not None:
-                raise CaseError(f"{key}.{extra}", getattr(motion, extra),
-                                "is a 2D key; a 3D rotation takes [roll] and/or [pitch] tables")
+                raise CaseError(
+                    f"{key}.{extra}",
+                    getattr(motion, extra),
+                    "is a 2D key; a 3D rotation takes [roll] and/or [pitch] tables",
+                )
         if motion.roll is None and motion.pitch is None:
             raise CaseError(key, None, "a 3D rotation needs a 'roll' or a 'pitch' sinusoid (or both)")
 
@@ -156,6 +162,5 @@ def _segments_meet(p, q, r, s) -> bool:
     if o1 != o2 and o3 != o4:
         return True
     return any(
-        o == 0 and on_segment(a, b, c)
-        for o, a, b, c in ((o1, p, q, r), (o2, p, q, s), (o3, r, s, p), (o4, r, s, q))
+        o == 0 and on_segment(a, b, c) for o, a, b, c in ((o1, p, q, r), (o2, p, q, s), (o3, r, s, p), (o4, r, s, q))
     )

@@ -114,14 +114,17 @@ class Numerics(_Strict):
         0.05, ge=0.0, le=1.0, description="Weight alpha of the density-error term of the mixed source"
     )
     clamp_negative_pressure: bool = Field(
-        True, description="Set negative gauge pressures to zero after the solve (free-surface water cannot hold tension)"
+        True,
+        description="Set negative gauge pressures to zero after the solve (free-surface water cannot hold tension)",
     )
     collision_distance: float = Field(
         0.5, ge=0.0, lt=1.0, description="Collision model distance in units of L0; 0 switches it off"
     )
     collision_restitution: float = Field(0.2, ge=0.0, le=1.0, description="Restitution of the collision model")
     shifting: float = Field(
-        2.0, ge=0.0, description="Particle shifting coefficient A of D = A h |v| dt (Lind et al. 2012); 0 switches it off"
+        2.0,
+        ge=0.0,
+        description="Particle shifting coefficient A of D = A h |v| dt (Lind et al. 2012); 0 switches it off",
     )
     reorder_interval: int = Field(20, ge=1, description="Steps between reorderings of the particles by cell")
 

@@ -84,9 +84,7 @@ def _box_container(box: np.ndarray, open_faces: set, spacing: float, dim: int) -
         return box[0] + idx * step
 
     wall_index = index[on_wall]
-    normal = -((wall_index == 0) & closed_minus).astype(float) + (
-        (wall_index == intervals) & closed_plus
-    ).astype(float)
+    normal = -((wall_index == 0) & closed_minus).astype(float) + ((wall_index == intervals) & closed_plus).astype(float)
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
 
     # A dummy's nearest wall particle is its lattice index clamped onto the box.
@@ -126,8 +124,10 @@ def _polyline(vertices: np.ndarray, spacing: float) -> WallParticles:
     dummies = []
     for layer in range(1, DUMMY_LAYERS + 1):
         offset = layer * spacing
-        candidates = [wall_position[vertex_rows[s] : vertex_rows[s + 1] + 1] + offset * segment_normal[s]
-                      for s in range(len(intervals))]
+        candidates = [
+            wall_position[vertex_rows[s] : vertex_rows[s + 1] + 1] + offset * segment_normal[s]
+            for s in range(len(intervals))
+        ]
         for v in range(1, len(vertices) - 1):
             turn = tangent[v - 1, 0] * tangent[v, 1] - tangent[v - 1, 1] * tangent[v, 0]
             if turn > 0:  # Left turn: the solid side opens up, fill the corner by an arc.

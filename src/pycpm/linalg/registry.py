@@ -64,8 +64,9 @@ def solve(solver, matrix: scipy.sparse.csr_matrix, rhs: np.ndarray, initial_gues
     try:
         x = solver.solve(matrix, rhs, initial_guess)
     except (RuntimeError, ValueError, ArithmeticError) as error:
-        raise SolverError(f"solver '{solver.name}' failed on a {matrix.shape[0]}-unknown PPE: {error}; "
-                          f"try --solver superlu") from error
+        raise SolverError(
+            f"solver '{solver.name}' failed on a {matrix.shape[0]}-unknown PPE: {error}; try --solver superlu"
+        ) from error
     scale = np.linalg.norm(rhs)
     residual = np.linalg.norm(matrix @ x - rhs) / (scale if scale > 0 else 1.0)
     if not np.all(np.isfinite(x)) or not residual <= RESIDUAL_TOLERANCE:

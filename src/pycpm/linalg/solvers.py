@@ -53,13 +53,22 @@ class Gmres:
 
     def solve(self, matrix, rhs, initial_guess=None):
         ilu = scipy.sparse.linalg.spilu(
-            matrix.tocsc(), drop_tol=self.drop_tolerance, fill_factor=self.fill_factor,
-            diag_pivot_thresh=0.0, permc_spec="MMD_AT_PLUS_A",
+            matrix.tocsc(),
+            drop_tol=self.drop_tolerance,
+            fill_factor=self.fill_factor,
+            diag_pivot_thresh=0.0,
+            permc_spec="MMD_AT_PLUS_A",
         )
         preconditioner = scipy.sparse.linalg.LinearOperator(matrix.shape, ilu.solve)
         x, info = scipy.sparse.linalg.gmres(
-            matrix, rhs, x0=initial_guess, rtol=self.relative_tolerance, atol=0.0,
-            restart=self.restart, maxiter=200, M=preconditioner,
+            matrix,
+            rhs,
+            x0=initial_guess,
+            rtol=self.relative_tolerance,
+            atol=0.0,
+            restart=self.restart,
+            maxiter=200,
+            M=preconditioner,
         )
         if info != 0:
             raise RuntimeError(f"GMRES did not converge (info = {info})")

@@ -63,9 +63,7 @@ def taylor_coefficients(
     """
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     if positions.shape[0] != neighbours.n_particles:
-        raise ValueError(
-            f"{positions.shape[0]} positions for a neighbour list of {neighbours.n_particles}"
-        )
+        raise ValueError(f"{positions.shape[0]} positions for a neighbour list of {neighbours.n_particles}")
     if include is None:
         include = _ALL_PAIRS
     elif include.shape != (neighbours.n_pairs,):
@@ -90,17 +88,13 @@ def taylor_coefficients(
 def gradient(coefficients: TaylorCoefficients, neighbours: NeighbourList, values) -> np.ndarray:
     """Gradient of a particle field, Eq. (16): sum_j C_ij (f_j - f_i)."""
     values = np.ascontiguousarray(values, dtype=np.float64)
-    return kernels.apply_gradient(
-        neighbours.offsets, neighbours.indices, coefficients.gradient, values, _NO_DENSITY
-    )
+    return kernels.apply_gradient(neighbours.offsets, neighbours.indices, coefficients.gradient, values, _NO_DENSITY)
 
 
 def laplacian(coefficients: TaylorCoefficients, neighbours: NeighbourList, values) -> np.ndarray:
     """Laplacian of a particle field, Eq. (17) summed over the axes."""
     values = np.ascontiguousarray(values, dtype=np.float64)
-    return kernels.apply_laplacian(
-        neighbours.offsets, neighbours.indices, coefficients.laplacian, values, _NO_DENSITY
-    )
+    return kernels.apply_laplacian(neighbours.offsets, neighbours.indices, coefficients.laplacian, values, _NO_DENSITY)
 
 
 def divergence(coefficients: TaylorCoefficients, neighbours: NeighbourList, vectors) -> np.ndarray:
@@ -115,26 +109,18 @@ def vector_laplacian(coefficients: TaylorCoefficients, neighbours: NeighbourList
     return kernels.apply_vector_laplacian(neighbours.offsets, neighbours.indices, coefficients.laplacian, vectors)
 
 
-def two_phase_gradient(
-    coefficients: TaylorCoefficients, neighbours: NeighbourList, values, density
-) -> np.ndarray:
+def two_phase_gradient(coefficients: TaylorCoefficients, neighbours: NeighbourList, values, density) -> np.ndarray:
     """(grad p / rho)_i = sum_j 2/(rho_i + rho_j) C_ij (p_j - p_i), Eq. (18)."""
     values = np.ascontiguousarray(values, dtype=np.float64)
     density = np.ascontiguousarray(density, dtype=np.float64)
-    return kernels.apply_gradient(
-        neighbours.offsets, neighbours.indices, coefficients.gradient, values, density
-    )
+    return kernels.apply_gradient(neighbours.offsets, neighbours.indices, coefficients.gradient, values, density)
 
 
-def two_phase_laplacian(
-    coefficients: TaylorCoefficients, neighbours: NeighbourList, values, density
-) -> np.ndarray:
+def two_phase_laplacian(coefficients: TaylorCoefficients, neighbours: NeighbourList, values, density) -> np.ndarray:
     """(div(grad p / rho))_i = sum_j 2/(rho_i + rho_j) C_ij (p_j - p_i), Eq. (19)."""
     values = np.ascontiguousarray(values, dtype=np.float64)
     density = np.ascontiguousarray(density, dtype=np.float64)
-    return kernels.apply_laplacian(
-        neighbours.offsets, neighbours.indices, coefficients.laplacian, values, density
-    )
+    return kernels.apply_laplacian(neighbours.offsets, neighbours.indices, coefficients.laplacian, values, density)
 
 
 def taylor_derivatives(points, values, particle_spacing: float):

@@ -41,8 +41,22 @@ def _slot(columns, start, end, column):
 
 @numba.njit(cache=True, parallel=True)
 def fill_rows(
-    offsets, indices, include, operator, role, row_of, particle_of_row, nearest_wall,
-    head, known, previous, source, indptr, columns, values, rhs,
+    offsets,
+    indices,
+    include,
+    operator,
+    role,
+    row_of,
+    particle_of_row,
+    nearest_wall,
+    head,
+    known,
+    previous,
+    source,
+    indptr,
+    columns,
+    values,
+    rhs,
 ):
     """Rows of -sum_j a_ij (p_j - p_i) = -source_i as CSR, a_ij = ``operator`` per pair.
 

@@ -53,8 +53,22 @@ def assemble(
     values = np.empty(indptr[-1])
     rhs = np.empty(len(particle_of_row))
     kernels.fill_rows(
-        neighbours.offsets, neighbours.indices, include, operator, role, row_of, particle_of_row,
-        nearest_wall, head, known, previous, source, indptr, columns, values, rhs,
+        neighbours.offsets,
+        neighbours.indices,
+        include,
+        operator,
+        role,
+        row_of,
+        particle_of_row,
+        nearest_wall,
+        head,
+        known,
+        previous,
+        source,
+        indptr,
+        columns,
+        values,
+        rhs,
     )
     size = len(particle_of_row)
     matrix = scipy.sparse.csr_matrix((values, columns, indptr), shape=(size, size))

@@ -159,7 +159,15 @@ class TimeStepper:
         gauge = p.pressure - self.case.atmospheric_pressure
         operator, source = self._pressure_operator(neighbours, coefficients, predicted, source, effective_gravity)
         system = ppe.assemble(
-            neighbours, include, operator, role, p.nearest_wall, head, known, gauge, source,
+            neighbours,
+            include,
+            operator,
+            role,
+            p.nearest_wall,
+            head,
+            known,
+            gauge,
+            source,
         )
         self.last_system = system
         assembled = time.perf_counter()
@@ -169,7 +177,9 @@ class TimeStepper:
         gauge[system.particle_of_row] = solution
         if self.numerics.clamp_negative_pressure:
             np.maximum(gauge, 0.0, out=gauge)
-        fill_dummy_pressure(predicted, p.kind, p.nearest_wall, p.reference_density, np.asarray(effective_gravity), gauge)
+        fill_dummy_pressure(
+            predicted, p.kind, p.nearest_wall, p.reference_density, np.asarray(effective_gravity), gauge
+        )
 
         # 6. Corrector, Eqs. (11)-(12) with Eq. (18), then the collision model.
         pressure_gradient = two_phase_gradient(coefficients, neighbours, gauge, p.reference_density)
@@ -177,8 +187,13 @@ class TimeStepper:
         velocity[fluid] -= dt * pressure_gradient[fluid]
         if self.numerics.collision_distance > 0:
             velocity += kernels.collide(
-                predicted, velocity, fluid, neighbours.offsets, neighbours.indices,
-                self.numerics.collision_distance * self.spacing, self.numerics.collision_restitution,
+                predicted,
+                velocity,
+                fluid,
+                neighbours.offsets,
+                neighbours.indices,
+                self.numerics.collision_distance * self.spacing,
+                self.numerics.collision_restitution,
             )
         p.velocity[fluid] = velocity[fluid]
         p.position[fluid] = start[fluid] + dt * velocity[fluid]
@@ -186,11 +201,25 @@ class TimeStepper:
             near_surface = surface | (np.bincount(neighbours.owners(), surface[neighbours.indices], len(p)) > 0)
             speed = float(np.sqrt(np.max(np.sum(p.velocity[fluid] ** 2, axis=1), initial=0.0)))
             p.position += kernels.shifting(
-                p.position, speed, fluid, near_surface, neighbours.offsets, neighbours.indices,
-                self.spacing, self.radius, self.numerics.shifting, dt,
+                p.position,
+                speed,
+                fluid,
+                near_surface,
+                neighbours.offsets,
+                neighbours.indices,
+                self.spacing,
+                self.radius,
+                self.numerics.shifting,
+                dt,
             )
         kernels.keep_off_walls(
-            p.position, p.velocity, p.kind, p.normal, p.velocity, neighbours.offsets, neighbours.indices,
+            p.position,
+            p.velocity,
+            p.kind,
+            p.normal,
+            p.velocity,
+            neighbours.offsets,
+            neighbours.indices,
             WALL_CLEARANCE * self.spacing,
         )
         p.pressure = gauge + self.case.atmospheric_pressure
@@ -201,10 +230,13 @@ class TimeStepper:
         owners = neighbours.owners()
         fluid_pairs = fluid[owners] & fluid[neighbours.indices]
         self.diagnostics = StepDiagnostics(
-            surface=surface, wet=wet, unknowns=len(system.particle_of_row),
+            surface=surface,
+            wet=wet,
+            unknowns=len(system.particle_of_row),
             fluid_neighbours=np.bincount(owners[fluid_pairs], minlength=len(p)),
             density_error=float(np.mean(np.abs(density[interior] / p.reference_density[interior] - 1.0)))
-            if interior.any() else 0.0,
+            if interior.any()
+            else 0.0,
         )
         self.steps += 1
         finished = time.perf_counter()

@@ -73,22 +73,41 @@ def run(resolution: str, out: Path) -> Validation:
     peak, peak_time, maxima = impact_peak(t, probes["P_far_wall"])
     tolerance = TOLERANCE[resolution]
     checks = [
-        Check(f"front: max |Z/Z_data - 1|, 0.5 <= T <= 3, shift {shift:+.3f}", front, tolerance, "",
-              "Martin & Moyce (1952) Table 2"),
+        Check(
+            f"front: max |Z/Z_data - 1|, 0.5 <= T <= 3, shift {shift:+.3f}",
+            front,
+            tolerance,
+            "",
+            "Martin & Moyce (1952) Table 2",
+        ),
         Check("column height: max |H/H_data - 1|, tau <= 3", height, tolerance, "", "Martin & Moyce (1952) Table 6"),
         Check("simulation reached T = 3", 0.0 if T.max() >= 3.0 else 1.0, 0.0, "", "status " + summary.status),
     ]
     notes = [
         f"{summary.particles['fluid']} fluid particles ({round(WIDTH / case.particle_spacing)} across the column), "
         f"L0 = {case.particle_spacing} m, {summary.steps} steps, status {summary.status} {summary.reason}",
-        f"far-wall pressure peak {peak:.0f} Pa at t = {peak_time:.4f} s (T = {peak_time * np.sqrt(2 * GRAVITY / WIDTH):.2f}), "
+        f"far-wall pressure peak {peak:.0f} Pa at t = {peak_time:.4f} s "
+        f"(T = {peak_time * np.sqrt(2 * GRAVITY / WIDTH):.2f}), "
         f"{maxima} local maxima above half of it within 0.02 s",
     ]
     path = figure(
-        out / "dam_break.png", f"Dam break, L0 = {case.particle_spacing} m",
-        [("T = t sqrt(2g/a)", "Z = x_front / a", [(T + shift, Z, f"pycpm (shifted {shift:+.2f})"),
-                                                   (front_data[:, 0], front_data[:, 1], "Martin & Moyce 1952")]),
-         ("tau = t sqrt(g/a)", "H = h / 2a", [(tau, H, "pycpm"), (height_data[:, 0], height_data[:, 1], "Martin & Moyce 1952")]),
-         ("t [s]", "far-wall gauge pressure [Pa]", [(t, probes["P_far_wall"], "pycpm, P at (0.4, 0.01)")])],
+        out / "dam_break.png",
+        f"Dam break, L0 = {case.particle_spacing} m",
+        [
+            (
+                "T = t sqrt(2g/a)",
+                "Z = x_front / a",
+                [
+                    (T + shift, Z, f"pycpm (shifted {shift:+.2f})"),
+                    (front_data[:, 0], front_data[:, 1], "Martin & Moyce 1952"),
+                ],
+            ),
+            (
+                "tau = t sqrt(g/a)",
+                "H = h / 2a",
+                [(tau, H, "pycpm"), (height_data[:, 0], height_data[:, 1], "Martin & Moyce 1952")],
+            ),
+            ("t [s]", "far-wall gauge pressure [Pa]", [(t, probes["P_far_wall"], "pycpm, P at (0.4, 0.01)")]),
+        ],
     )
     return Validation("dam-break", resolution, checks, path, time.perf_counter() - started, notes)

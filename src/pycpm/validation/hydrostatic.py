@@ -50,11 +50,26 @@ def run(resolution: str, out: Path) -> Validation:
         Check("bottom pressure std / (rho g H)", bottom.std() / (rho_g * DEPTH), 0.01, "", "0"),
     ]
     path = figure(
-        out / "hydrostatic.png", "Hydrostatic tank",
-        [("time [s]", "bottom gauge pressure [Pa]", [(probes["time"], probes["P_bottom"], "pycpm"),
-                                                     (probes["time"], np.full(len(probes), rho_g * DEPTH), "rho g H")]),
-         ("gauge pressure [Pa]", "y [m]", [(p.pressure[column] - case.atmospheric_pressure, p.position[column, 1], "pycpm"),
-                                            (rho_g * (DEPTH - np.array([0, DEPTH])), np.array([0, DEPTH]), "rho g (H - y)")])],
+        out / "hydrostatic.png",
+        "Hydrostatic tank",
+        [
+            (
+                "time [s]",
+                "bottom gauge pressure [Pa]",
+                [
+                    (probes["time"], probes["P_bottom"], "pycpm"),
+                    (probes["time"], np.full(len(probes), rho_g * DEPTH), "rho g H"),
+                ],
+            ),
+            (
+                "gauge pressure [Pa]",
+                "y [m]",
+                [
+                    (p.pressure[column] - case.atmospheric_pressure, p.position[column, 1], "pycpm"),
+                    (rho_g * (DEPTH - np.array([0, DEPTH])), np.array([0, DEPTH]), "rho g (H - y)"),
+                ],
+            ),
+        ],
     )
     notes = [f"{summary.particles['fluid']} fluid particles, L0 = {case.particle_spacing} m, status {summary.status}"]
     return Validation("hydrostatic", resolution, checks, path, time.perf_counter() - started, notes)

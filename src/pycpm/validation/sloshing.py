@@ -46,12 +46,22 @@ def run(resolution: str, out: Path) -> Validation:
     period, cycles = measured_period(t, elevation)
     expected = theory_period()
     checks = [
-        Check(f"period / theory - 1 over {cycles} periods", period / expected - 1.0, 0.03, "",
-              f"linear theory {expected:.4f} s"),
+        Check(
+            f"period / theory - 1 over {cycles} periods",
+            period / expected - 1.0,
+            0.03,
+            "",
+            f"linear theory {expected:.4f} s",
+        ),
         Check("periods measured >= 3", 0.0 if cycles >= 3 else 1.0, 0.0, "", ""),
     ]
-    notes = [f"{summary.particles['fluid']} fluid particles, L0 = {case.particle_spacing} m, measured period "
-             f"{period:.4f} s, status {summary.status} {summary.reason}"]
-    path = figure(out / "sloshing.png", "Free sloshing, first mode",
-                  [("t [s]", "elevation at x = 0.005 m [m]", [(t, elevation, "pycpm")])])
+    notes = [
+        f"{summary.particles['fluid']} fluid particles, L0 = {case.particle_spacing} m, measured period "
+        f"{period:.4f} s, status {summary.status} {summary.reason}"
+    ]
+    path = figure(
+        out / "sloshing.png",
+        "Free sloshing, first mode",
+        [("t [s]", "elevation at x = 0.005 m [m]", [(t, elevation, "pycpm")])],
+    )
     return Validation("sloshing", resolution, checks, path, time.perf_counter() - started, notes)
