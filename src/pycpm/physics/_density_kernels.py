@@ -9,18 +9,28 @@ from pycpm.operators._weight_kernels import compressible_weight, density_weight_
 
 
 @numba.njit(cache=True, parallel=True)
-def weight_sums(positions, offsets, indices, compressible, radius):
-    """sum_j w(r_ij) over the neighbours of each particle: Eq. (7)/(8), or Eq. (10) where compressible."""
-    n, dim = positions.shape
-    sums = np.zeros(n)
+def weight_sums(predicted, start, offsets, indices, solid, compressible, radius):
+    """sum_j w(r_ij): Eq. (7)/(8), or Eq. (10) where compressible.
+
+    Distances are taken at ``predicted`` positions, except for pairs with a wall or
+    dummy particle (``solid``), taken at ``start`` (see time_step.py); pass the same
+    array twice for one configuration.
+    """
+    n, dim = predicted.shape
+    sums = np.empty(n)
     for i in numba.prange(n):
         s = 0.0
         for p in range(offsets[i], offsets[i + 1]):
             j = indices[p]
             r2 = 0.0
-            for a in range(dim):
-                d = positions[j, a] - positions[i, a]
-                r2 += d * d
+            if solid[i] or solid[j]:
+                for a in range(dim):
+                    d = start[j, a] - start[i, a]
+                    r2 += d * d
+            else:
+                for a in range(dim):
+                    d = predicted[j, a] - predicted[i, a]
+                    r2 += d * d
             r = math.sqrt(r2)
             if compressible[i]:
                 s += compressible_weight(r, radius)

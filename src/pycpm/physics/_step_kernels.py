@@ -1,45 +1,10 @@
-"""Numba kernels of the time step that are not operators: density at r*, collisions."""
+"""Numba kernels of the time step that are not operators: collisions, shifting, wall clearance."""
 
 import math
 
 import numba
 import numpy as np
 
-from pycpm.operators._weight_kernels import compressible_weight, density_weight_2d, density_weight_3d
-
-
-@numba.njit(cache=True, parallel=True)
-def predicted_density(predicted, start, offsets, indices, solid, compressible, mass, radius):
-    """Eq. (6) at the predicted positions r*; pairs with a wall or dummy particle at the start-of-step ones.
-
-    Evaluating the solid pairs at the start of the step keeps the predictor's
-    uniform gravity shift towards a wall out of the density (design.md §6, finding 3):
-    the hydrostatic dummies already impose that part of the flow.
-    """
-    n, dim = predicted.shape
-    density = np.empty(n)
-    for i in numba.prange(n):
-        s = 0.0
-        for p in range(offsets[i], offsets[i + 1]):
-            j = indices[p]
-            r2 = 0.0
-            if solid[i] or solid[j]:
-                for a in range(dim):
-                    d = start[j, a] - start[i, a]
-                    r2 += d * d
-            else:
-                for a in range(dim):
-                    d = predicted[j, a] - predicted[i, a]
-                    r2 += d * d
-            r = math.sqrt(r2)
-            if compressible[i]:
-                s += compressible_weight(r, radius)
-            elif dim == 2:
-                s += density_weight_2d(r, radius)
-            else:
-                s += density_weight_3d(r, radius)
-        density[i] = mass[i] * s
-    return density
 
 
 @numba.njit(cache=True, parallel=True)

@@ -6,12 +6,25 @@ from pycpm.neighbors import NeighbourList
 from pycpm.physics import _density_kernels as kernels
 
 
-def weight_sums(positions: np.ndarray, neighbours: NeighbourList, compressible: np.ndarray) -> np.ndarray:
-    """sum_j w(r_ij) per particle; w of Eq. (7)/(8), or w2 of Eq. (10) for compressible particles."""
+def weight_sums(
+    positions: np.ndarray,
+    neighbours: NeighbourList,
+    compressible: np.ndarray,
+    start: np.ndarray | None = None,
+    solid: np.ndarray | None = None,
+) -> np.ndarray:
+    """sum_j w(r_ij) per particle; w of Eq. (7)/(8), or w2 of Eq. (10) for compressible particles.
+
+    With ``start`` and ``solid``, pairs that involve a solid particle are measured at
+    ``start`` instead of ``positions``.
+    """
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
     return kernels.weight_sums(
-        np.ascontiguousarray(positions, dtype=np.float64),
+        positions,
+        positions if start is None else np.ascontiguousarray(start, dtype=np.float64),
         neighbours.offsets,
         neighbours.indices,
+        np.zeros(len(positions), np.bool_) if solid is None else np.ascontiguousarray(solid, dtype=np.bool_),
         np.ascontiguousarray(compressible, dtype=np.bool_),
         float(neighbours.influence_radius),
     )

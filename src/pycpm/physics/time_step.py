@@ -42,6 +42,7 @@ from pycpm.operators import (
 from pycpm.particles import Kind, ParticleSet
 from pycpm.physics import _step_kernels as kernels
 from pycpm.physics import ppe
+from pycpm.physics.density import weight_sums
 from pycpm.physics.free_surface import detect_free_surface
 from pycpm.physics.walls import fill_dummy_pressure, wet_particles
 
@@ -141,9 +142,9 @@ class TimeStepper:
 
         # 4. Density at r* (Eq. 6) and the divergence of v* (walls: v_wall + (g - a_wall) dt).
         compressible = self._compressible[p.fluid] & fluid
-        density = kernels.predicted_density(
-            predicted, start, neighbours.offsets, neighbours.indices, solid, compressible, p.mass, self.radius
-        )
+        # Pairs with a wall or dummy particle at the start-of-step positions: the predictor's
+        # uniform gravity shift towards a wall is imposed by the dummies (design.md §6, finding 3).
+        density = p.mass * weight_sums(predicted, neighbours, compressible, start=start, solid=solid)
         flow = predicted_velocity.copy()
         flow[solid] = p.velocity[solid] + dt * effective_gravity[solid]
         source = self._source(divergence(coefficients, neighbours, flow), density, dt)
