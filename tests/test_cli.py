@@ -159,3 +159,13 @@ def test_case_accepts_every_documented_example_key():
         ],
     }
     assert validate_case(three).dimensions == 3
+
+
+def test_fixed_step_beyond_eq13_warns(tmp_path, capsys):
+    out = tmp_path / "run"
+    overrides = ["particle_spacing=0.01", "end_time=0.1", "time_step.fixed=0.05"]
+    # At rest the stable step of Eq. (13) is bounded by C sqrt(L0 / g) = 6.4 ms.
+    assert main(["run", "hydrostatic", "--out", str(out), *sum([["--set", o] for o in overrides], [])]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert any("exceeds the stable step" in w for w in summary["warnings"])
+    assert "warning" in capsys.readouterr().err

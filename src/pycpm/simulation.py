@@ -74,7 +74,6 @@ class Simulation:
         bar = tqdm(total=case.end_time, unit="s", disable=not show, bar_format=_BAR)
         last_log = time.perf_counter()
         initial_step = self.stepper.stable_time_step()
-        self._check_fixed_step(initial_step)
         try:
             while True:
                 if self.time >= next_probe - 1e-12 * max(1.0, next_probe):
@@ -86,6 +85,7 @@ class Simulation:
                 if self.time >= case.end_time * (1 - 1e-12):
                     break
                 dt = self._time_step(min(next_probe, next_snapshot, case.end_time))
+                self._check_fixed_step()
                 if dt < TIME_STEP_FLOOR * initial_step:
                     raise SimulationFailure(
                         f"time step collapsed to {dt:.3g} s at t = {self.time:.6g} s (floor "
@@ -98,7 +98,8 @@ class Simulation:
                     on_step(self)
                 max_density_error = max(max_density_error, self.stepper.diagnostics.density_error)
                 bar.update(dt)
-                bar.set_postfix_str(f"step {self.stepper.steps}, dt {dt:.2e} s", refresh=False)
+                rate = self.stepper.steps / max(time.perf_counter() - started, 1e-9)
+                bar.set_postfix_str(f"step {self.stepper.steps}, dt {dt:.2e} s, {rate:.1f} steps/s", refresh=False)
                 if not show and time.perf_counter() - last_log > 30.0:
                     last_log = time.perf_counter()
                     self._log(dt, started)
@@ -134,12 +135,16 @@ class Simulation:
         remaining = target - self.time
         return remaining / max(1, math.ceil(remaining / stable - 1e-9))
 
-    def _check_fixed_step(self, stable: float) -> None:
+    def _check_fixed_step(self) -> None:
+        """Warn, once, when a fixed step exceeds the stable step of Eq. (13)."""
         fixed = self.case.time_step.fixed
-        if fixed is not None and fixed > stable:
+        if fixed is None or self.warnings:
+            return
+        stable = self.stepper.stable_time_step()
+        if fixed > stable:
             message = (
-                f"time_step.fixed = {fixed:g} s exceeds the stable step {stable:.3g} s of Eq. (13) "
-                f"at the start; the CFL number there is {self.case.time_step.cfl * fixed / stable:.2f}"
+                f"time_step.fixed = {fixed:g} s exceeds the stable step {stable:.3g} s of Eq. (13) at "
+                f"t = {self.time:.4g} s: the CFL number there is {self.case.time_step.cfl * fixed / stable:.2f}"
             )
             self.warnings.append(message)
             print(f"pycpm: warning: {message}", file=sys.stderr)
