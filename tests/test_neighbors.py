@@ -64,7 +64,7 @@ def test_rows_are_sorted_and_symmetric():
     rng = np.random.default_rng(5)
     points = rng.uniform(0.0, 1.0, (3000, 2))
     found = find_neighbours(points, 0.05)
-    owners = found.owners()
+    owners = found.owner
     forward = set(zip(owners.tolist(), found.indices.tolist()))
     assert forward == {(j, i) for i, j in forward}
     for row in _rows(found):

@@ -205,7 +205,7 @@ def test_two_phase_forms(lattice):
     )
     # Density jump (water below y = 0.06, air above): each pair weighted by 2/(rho_i + rho_j).
     density = np.where(points[:, 1] < 0.06, 1000.0, 1.204)
-    owners = neighbours.owners()
+    owners = neighbours.owner
     pair = 2.0 / (density[owners] + density[neighbours.indices])
     difference = pressure[neighbours.indices] - pressure[owners]
     expected_gradient = np.zeros((len(points), 2))
@@ -231,7 +231,7 @@ def test_taylor_derivatives_checks_input():
 def test_excluded_pairs_leave_the_fit(lattice):
     _, points = lattice(2, 10, SPACING, 0.2, seed=8)
     neighbours = find_neighbours(points, influence_radius(SPACING))
-    owners = neighbours.owners()
+    owners = neighbours.owner
     # Leave out every neighbour above its particle: a one-sided fit that stays exact.
     include = points[neighbours.indices, 1] <= points[owners, 1] + 1e-12
     coefficients = taylor_coefficients(points, neighbours, SPACING, include)

@@ -5,6 +5,7 @@ reads the same list, so the PPE matrix has exactly its sparsity plus the diagona
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 from itertools import product
 
 import numpy as np
@@ -35,8 +36,9 @@ class NeighbourList:
     def counts(self) -> np.ndarray:
         return np.diff(self.offsets)
 
-    def owners(self) -> np.ndarray:
-        """Index of the particle that owns each pair (the row index, per pair)."""
+    @cached_property
+    def owner(self) -> np.ndarray:
+        """Index of the particle that owns each pair (the row index, per pair), computed once."""
         return np.repeat(np.arange(self.n_particles), self.counts())
 
 

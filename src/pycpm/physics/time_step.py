@@ -199,7 +199,7 @@ class TimeStepper:
         p.velocity[fluid] = velocity[fluid]
         p.position[fluid] = start[fluid] + dt * velocity[fluid]
         if self.numerics.shifting > 0:
-            near_surface = surface | (np.bincount(neighbours.owners(), surface[neighbours.indices], len(p)) > 0)
+            near_surface = surface | (np.bincount(neighbours.owner, surface[neighbours.indices], len(p)) > 0)
             speed = float(np.sqrt(np.max(np.sum(p.velocity[fluid] ** 2, axis=1), initial=0.0)))
             p.position += kernels.shifting(
                 p.position,
@@ -228,7 +228,7 @@ class TimeStepper:
 
         self._viscous_operators = neighbours, coefficients
         interior = fluid & ~surface
-        owners = neighbours.owners()
+        owners = neighbours.owner
         fluid_pairs = fluid[owners] & fluid[neighbours.indices]
         self.diagnostics = StepDiagnostics(
             surface=surface,
@@ -268,7 +268,7 @@ class TimeStepper:
         was seen to reach 34 kPa under a 2 m/s dam-break toe.
         """
         p = self.particles
-        owners = neighbours.owners()
+        owners = neighbours.owner
         others = neighbours.indices
         density = p.reference_density
         operator = coefficients.laplacian * (2.0 / (density[owners] + density[others]))
