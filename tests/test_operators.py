@@ -268,3 +268,18 @@ def test_divergence_and_vector_laplacian_exact_for_quadratic_fields(dim, lattice
         np.tile([lap for _, _, lap in fields], (interior.sum(), 1)),
         rtol=1e-8,
     )
+
+
+def test_max_order_caps_or_skips_fits(lattice):
+    _, points = lattice(2, 8, SPACING, 0.2, seed=9)
+    neighbours = find_neighbours(points, influence_radius(SPACING))
+    cap = np.tile(np.array([2, 1, 0], dtype=np.int8), len(points) // 3 + 1)[: len(points)]
+    coefficients = taylor_coefficients(points, neighbours, SPACING, max_order=cap)
+    full = taylor_coefficients(points, neighbours, SPACING)
+    rows = neighbours.owner
+    assert np.all(coefficients.fit_order <= cap)
+    assert np.all(coefficients.fit_order[cap == 1] == 1) and np.all(coefficients.fit_order[cap == 0] == 0)
+    skipped = cap[rows] == 0
+    assert np.all(coefficients.gradient[skipped] == 0.0) and np.all(coefficients.laplacian[cap[rows] < 2] == 0.0)
+    kept = (cap[rows] == 2) & (full.fit_order[rows] == 2)
+    np.testing.assert_array_equal(coefficients.gradient[kept], full.gradient[kept])

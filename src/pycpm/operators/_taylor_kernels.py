@@ -84,18 +84,19 @@ def _solve_equilibrated(factor, scale, size, rhs, out):
 
 
 @numba.njit(cache=True, parallel=True)
-def coefficients(positions, offsets, indices, include, linear, spacing, radius, chunk):
+def coefficients(positions, offsets, indices, include, max_order, spacing, radius, chunk):
     """Per-pair gradient and Laplacian coefficients C_ij (Eqs. 16-17), and fit orders.
 
     Pairs with ``include[p]`` false (when ``include`` is not empty) take no part in
-    the fit and get zero coefficients. Particles with ``linear[i]`` true (when
-    ``linear`` is not empty) get the first-order fit whatever their neighbours.
+    the fit and get zero coefficients. ``max_order[i]`` (when not empty) caps the
+    fit of particle i: 1 for the first-order fit whatever its neighbours, 0 for no
+    fit at all (zero coefficients, fit order 0).
     """
     n, dim = positions.shape
     terms = dim + dim * (dim + 1) // 2
     n_pairs = indices.shape[0]
     masked = include.shape[0] > 0
-    limited = linear.shape[0] > 0
+    limited = max_order.shape[0] > 0
     gradient = np.zeros((n_pairs, dim))
     laplacian = np.zeros(n_pairs)
     order = np.zeros(n, dtype=np.int8)
@@ -109,6 +110,8 @@ def coefficients(positions, offsets, indices, include, linear, spacing, radius, 
         solution = np.empty((dim + 1, terms))
         dx = np.empty(dim)
         for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            if limited and max_order[i] == 0:
+                continue
             # Moment matrix M_i = sum_j w_j^2 P_j P_j^T (scaled by L0 for conditioning).
             moment[:, :] = 0.0
             for p in range(offsets[i], offsets[i + 1]):
@@ -128,7 +131,7 @@ def coefficients(positions, offsets, indices, include, linear, spacing, radius, 
             for a in range(terms):
                 for b in range(a + 1, terms):
                     moment[a, b] = moment[b, a]
-            valid = _cholesky_equilibrated(moment, scale, factor, dim if limited and linear[i] else terms)
+            valid = _cholesky_equilibrated(moment, scale, factor, dim if limited and max_order[i] == 1 else terms)
             if valid == terms:
                 size = terms
             elif valid >= dim:

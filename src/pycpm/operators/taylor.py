@@ -35,7 +35,8 @@ _CHUNK = 256
 MIN_PIVOT = kernels.MIN_PIVOT
 
 _NO_DENSITY = np.empty(0)
-_ALL_PAIRS = np.empty(0, dtype=np.bool_)  # An empty mask: every pair, every particle
+_ALL_PAIRS = np.empty(0, dtype=np.bool_)  # An empty mask: every pair
+_NO_LIMIT = np.empty(0, dtype=np.int8)  # No cap on any fit
 
 
 @dataclass(frozen=True)
@@ -52,14 +53,15 @@ def taylor_coefficients(
     neighbours: NeighbourList,
     particle_spacing: float,
     include: np.ndarray | None = None,
-    linear: np.ndarray | None = None,
+    max_order: np.ndarray | None = None,
 ) -> TaylorCoefficients:
     """Coefficients of every particle's fit from its neighbours at ``positions``.
 
     ``include`` (one flag per pair of the neighbour list) leaves pairs out of the
     fit; their coefficients are zero. The time step uses it to keep dry wall
-    particles out of the stencils of wetted particles. ``linear`` (one flag per
-    particle) asks for the first-order fit (fit order 1) at those particles.
+    particles out of the stencils of wetted particles. ``max_order`` (one int8 per
+    particle) caps each fit: 1 asks for the first-order fit, 0 for none (zero
+    coefficients), 2 leaves it to the neighbours.
     """
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     if positions.shape[0] != neighbours.n_particles:
@@ -68,16 +70,16 @@ def taylor_coefficients(
         include = _ALL_PAIRS
     elif include.shape != (neighbours.n_pairs,):
         raise ValueError(f"include has shape {include.shape}, expected ({neighbours.n_pairs},)")
-    if linear is None:
-        linear = _ALL_PAIRS
-    elif linear.shape != (neighbours.n_particles,):
-        raise ValueError(f"linear has shape {linear.shape}, expected ({neighbours.n_particles},)")
+    if max_order is None:
+        max_order = _NO_LIMIT
+    elif max_order.shape != (neighbours.n_particles,):
+        raise ValueError(f"max_order has shape {max_order.shape}, expected ({neighbours.n_particles},)")
     gradient, laplacian, order = kernels.coefficients(
         positions,
         neighbours.offsets,
         neighbours.indices,
         np.ascontiguousarray(include, dtype=np.bool_),
-        np.ascontiguousarray(linear, dtype=np.bool_),
+        np.ascontiguousarray(max_order, dtype=np.int8),
         float(particle_spacing),
         float(neighbours.influence_radius),
         _CHUNK,

@@ -6,7 +6,6 @@ import numba
 import numpy as np
 
 
-
 @numba.njit(cache=True, parallel=True)
 def collide(positions, velocities, is_fluid, offsets, indices, distance, restitution):
     """Velocity change of the collision model of Koshizuka & Oka (1996, Nucl. Sci. Eng. 123:421).

@@ -48,14 +48,16 @@ def wet_flags(positions, offsets, indices, kind, surface, nearest_wall, down):
 
 
 @numba.njit(cache=True, parallel=True)
-def dummy_pressure(positions, kind, nearest_wall, density, gravity, pressure):
-    """Eq. of seed §3.4, corrected sign: p_d = p_w + rho (g - a_w).(r_d - r_w)."""
+def dummy_heads(positions, kind, nearest_wall, density, gravity):
+    """rho (g - a_w).(r_d - r_w) for each dummy (seed §3.4, corrected sign); zero elsewhere."""
     n, dim = positions.shape
+    head = np.zeros(n)
     for i in numba.prange(n):
         if kind[i] != DUMMY:
             continue
         w = nearest_wall[i]
-        head = 0.0
+        s = 0.0
         for a in range(dim):
-            head += gravity[i, a] * (positions[i, a] - positions[w, a])
-        pressure[i] = pressure[w] + density[i] * head
+            s += gravity[i, a] * (positions[i, a] - positions[w, a])
+        head[i] = density[i] * s
+    return head

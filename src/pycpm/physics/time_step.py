@@ -44,7 +44,7 @@ from pycpm.physics import _step_kernels as kernels
 from pycpm.physics import ppe
 from pycpm.physics.density import weight_sums
 from pycpm.physics.free_surface import detect_free_surface
-from pycpm.physics.walls import fill_dummy_pressure, wet_particles
+from pycpm.physics.walls import dummy_heads, wet_particles
 
 
 #: Least distance of a fluid particle from a wall, along the wall normal, in units of L0.
@@ -117,12 +117,16 @@ class TimeStepper:
             self._viscous_operators = None
         fluid = p.kind == Kind.FLUID
         solid = ~fluid
-        effective_gravity = np.broadcast_to(self.gravity, p.position.shape)
+        effective_gravity = np.broadcast_to(self.gravity, p.position.shape).copy()
 
         # 1. Predictor, Eqs. (3)-(4).
         if self._viscous_operators is None:
             neighbours = find_neighbours(p.position, self.radius)
-            self._viscous_operators = neighbours, taylor_coefficients(p.position, neighbours, self.spacing)
+            fits = np.where(p.kind == Kind.FLUID, 2, 0).astype(np.int8)
+            self._viscous_operators = (
+                neighbours,
+                taylor_coefficients(p.position, neighbours, self.spacing, max_order=fits),
+            )
         viscous = vector_laplacian(self._viscous_operators[1], self._viscous_operators[0], p.velocity)
         nu = self._kinematic_viscosity[p.fluid][:, None]
         predicted_velocity = p.velocity.copy()
@@ -134,11 +138,13 @@ class TimeStepper:
         # 2. Neighbours, free surface and wet walls at r*.
         neighbours = find_neighbours(predicted, self.radius)
         surface = detect_free_surface(predicted, neighbours, p.kind, p.normal, self.spacing)
-        wet = wet_particles(predicted, neighbours, p.kind, surface, p.nearest_wall, np.asarray(effective_gravity))
+        wet = wet_particles(predicted, neighbours, p.kind, surface, p.nearest_wall, effective_gravity)
         include = wet[neighbours.indices]
 
-        # 3. Taylor coefficients at r* (Eqs. 14-17); first order on the free surface.
-        coefficients = taylor_coefficients(predicted, neighbours, self.spacing, include, surface)
+        # 3. Taylor coefficients at r* (Eqs. 14-17) of the fluid, first order on the free
+        # surface; no wall or dummy row uses a fit (wall rows: see _pressure_operator).
+        fits = np.where(fluid, np.where(surface, 1, 2), 0).astype(np.int8)
+        coefficients = taylor_coefficients(predicted, neighbours, self.spacing, include, max_order=fits)
 
         # 4. Density at r* (Eq. 6) and the divergence of v* (walls: v_wall + (g - a_wall) dt).
         compressible = self._compressible[p.fluid] & fluid
@@ -151,12 +157,7 @@ class TimeStepper:
 
         # 5. PPE, solved for the gauge pressure.
         role, known = self._roles(fluid, surface, wet, coefficients.fit_order)
-        head = np.zeros(len(p))
-        dummy = p.kind == Kind.DUMMY
-        walls = p.nearest_wall[dummy]
-        head[dummy] = p.reference_density[dummy] * np.einsum(
-            "nd,nd->n", effective_gravity[dummy], predicted[dummy] - predicted[walls]
-        )
+        head = dummy_heads(predicted, p.kind, p.nearest_wall, p.reference_density, effective_gravity)
         gauge = p.pressure - self.case.atmospheric_pressure
         operator, source = self._pressure_operator(neighbours, coefficients, predicted, source, effective_gravity)
         system = ppe.assemble(
@@ -178,9 +179,8 @@ class TimeStepper:
         gauge[system.particle_of_row] = solution
         if self.numerics.clamp_negative_pressure:
             np.maximum(gauge, 0.0, out=gauge)
-        fill_dummy_pressure(
-            predicted, p.kind, p.nearest_wall, p.reference_density, np.asarray(effective_gravity), gauge
-        )
+        dummy = p.kind == Kind.DUMMY
+        gauge[dummy] = gauge[p.nearest_wall[dummy]] + head[dummy]
 
         # 6. Corrector, Eqs. (11)-(12) with Eq. (18), then the collision model.
         pressure_gradient = two_phase_gradient(coefficients, neighbours, gauge, p.reference_density)
@@ -286,14 +286,13 @@ class TimeStepper:
         return operator, source
 
     def _roles(self, fluid, surface, wet, fit_order):
-        """PPE role of each particle and the gauge pressure of the known ones."""
+        """PPE role of each particle and the gauge pressure of the known ones (all atmospheric).
+
+        Unknowns: interior fluid with a second-order fit, and wet wall particles (their
+        row needs fluid neighbours, which wet implies, not a fit of their own).
+        """
         p = self.particles
         role = np.full(len(p), ppe.DIRICHLET, dtype=np.int8)
         role[p.kind == Kind.DUMMY] = ppe.DUMMY
-        unknown = (fluid & ~surface & (fit_order == 2)) | ((p.kind == Kind.WALL) & wet & (fit_order == 2))
-        role[unknown] = ppe.UNKNOWN
-        known = np.zeros(len(p))
-        # A wet wall particle without a second-order fit keeps its previous pressure.
-        stale = (p.kind == Kind.WALL) & wet & (fit_order != 2)
-        known[stale] = p.pressure[stale] - self.case.atmospheric_pressure
-        return role, known
+        role[(fluid & ~surface & (fit_order == 2)) | ((p.kind == Kind.WALL) & wet)] = ppe.UNKNOWN
+        return role, np.zeros(len(p))

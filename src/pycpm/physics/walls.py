@@ -28,13 +28,12 @@ def wet_particles(
     return kernels.wet_flags(positions, neighbours.offsets, neighbours.indices, kind, surface, nearest_wall, down)
 
 
-def fill_dummy_pressure(
+def dummy_heads(
     positions: np.ndarray,
     kind: np.ndarray,
     nearest_wall: np.ndarray,
     density: np.ndarray,
     effective_gravity: np.ndarray,
-    pressure: np.ndarray,
-) -> None:
-    """Set the pressure of every dummy particle from its wall particle, in place."""
-    kernels.dummy_pressure(positions, kind, nearest_wall, density, effective_gravity, pressure)
+) -> np.ndarray:
+    """The hydrostatic head of every dummy over its wall particle, so that p_d = p_w + head_d."""
+    return kernels.dummy_heads(positions, kind, nearest_wall, density, np.ascontiguousarray(effective_gravity))
