@@ -40,7 +40,7 @@ def test_every_available_solver_solves_the_same_systems(solver_name, system_name
     solver = get_solver(solver_name)
     x = solve(solver, system.matrix, system.rhs)
     residual = np.linalg.norm(system.matrix @ x - system.rhs) / np.linalg.norm(system.rhs)
-    limit = 1e-5 if solver.name == "amg" else 1e-8  # auto: below 5e4 unknowns, the direct solver
+    limit = 1e-5 if solver.name == "amg" else 1e-8  # auto: below 4000 unknowns, the direct solver
     assert getattr(solver, "residual_limit", 1e-8) == limit
     assert residual < limit
     reference = scipy.sparse.linalg.spsolve(system.matrix.tocsc(), system.rhs)
@@ -134,15 +134,46 @@ def test_compressible_rows_converge():
     assert orders == pytest.approx([2.0, 2.0], abs=0.25)
 
 
+def test_mean_rows_are_balanced_without_changing_the_solution(monkeypatch):
+    # Wall rows (shares summing to one, unit diagonal) scaled to the fluid rows' couplings to them.
+    # On this 3213-unknown dam-break system (L0 = 0.0025 m, 60 steps of 1 ms) a classical-AMG
+    # V-cycle reduced the residual by 0.865 per cycle unbalanced and by 0.39 balanced.
+    import pyamg
+
+    from pycpm.physics import time_step
+
+    calls, assemble = [], ppe.assemble
+    monkeypatch.setattr(time_step.ppe, "assemble", lambda *args: calls.append(args) or assemble(*args))
+    case = load_case("dam-break", ["particle_spacing=0.0025"]).case
+    stepper = TimeStepper(case, build_particles(case), "superlu")
+    for _ in range(60):
+        stepper.step(0.001)
+    args = calls[-1]
+    balanced, plain = assemble(*args), assemble(*args[:-1])
+    mean = args[-1][balanced.particle_of_row]
+    assert mean.sum() > 100
+    for system, share in ((balanced, 0.1), (plain, None)):  # Mean rows' diagonal against the fluid rows'
+        diagonal = system.matrix.diagonal()
+        ratio = np.median(diagonal[mean]) / np.median(diagonal[~mean])
+        assert ratio > share if share else ratio < 0.01
+    solutions = [scipy.sparse.linalg.spsolve(s.matrix.tocsc(), s.rhs) for s in (balanced, plain)]
+    np.testing.assert_allclose(solutions[0], solutions[1], rtol=0, atol=1e-9 * np.abs(solutions[1]).max())
+    residuals = []
+    pyamg.ruge_stuben_solver(balanced.matrix).solve(balanced.rhs, tol=1e-8, maxiter=40, residuals=residuals)
+    assert (residuals[-1] / residuals[0]) ** (1.0 / (len(residuals) - 1)) < 0.5
+
+
 def test_auto_picks_by_size():
     solver = get_solver("auto")
     small = SYSTEMS["dam-break"]
     solve(solver, small.matrix, small.rhs)
     assert solver.residual_limit == 1e-8  # The direct solver took it
-    large = scipy.sparse.diags([-1.0, 4.0, -1.0], [-1, 0, 1], shape=(60_000, 60_000), format="csr")
-    x = solve(solver, large, np.ones(60_000))
+    large = scipy.sparse.diags([-1.0, 4.0, -1.0], [-1, 0, 1], shape=(5_000, 5_000), format="csr")
+    x = solve(solver, large, np.ones(5_000))
     assert solver.residual_limit == 1e-5  # AMG took it
-    assert np.linalg.norm(large @ x - 1.0) / np.sqrt(60_000) < 1e-5
+    assert np.linalg.norm(large @ x - 1.0) / np.sqrt(5_000) < 1e-5
+    solve(solver, large[:3_000, :3_000].tocsr(), np.ones(3_000))
+    assert solver.residual_limit == 1e-8
     # A 3D-like system (27-point stencil, 27 entries a row) goes to AMG from 1000 unknowns.
     band = scipy.sparse.diags([1.0, 1.0, 1.0], [-1, 0, 1], shape=(12, 12))
     cube = scipy.sparse.kron(band, scipy.sparse.kron(band, band))
@@ -172,13 +203,14 @@ def test_amg_tolerance_leaves_the_flow_unchanged():
 @pytest.mark.parametrize("solver_name", ["amg", "gmres"])
 def test_a_loosened_column_is_solved_to_its_own_limit(solver_name):
     # The split source asks 1e-3 of the position potential; the pressure keeps the solver's limit.
+    # 1e-2 here: on this 207-unknown system AMG reaches 1e-7 in the iteration that passes 1e-4.
     system = SYSTEMS["dam-break"]
     right = np.column_stack([system.rhs, system.rhs])
-    x = solve(get_solver(solver_name), system.matrix, right, limits=[None, 1e-3])
+    x = solve(get_solver(solver_name), system.matrix, right, limits=[None, 1e-2])
     residual = np.linalg.norm(system.matrix @ x - right, axis=0) / np.linalg.norm(right, axis=0)
     own = 1e-5 if solver_name == "amg" else 1e-8
-    assert residual[0] < own and residual[1] < 1e-3
-    assert residual[1] > residual[0]  # It did stop earlier
+    assert residual[0] < own and residual[1] < 1e-2
+    assert residual[1] > 10 * residual[0]  # It did stop earlier
 
 
 def test_one_and_two_threads_give_the_same_flow():

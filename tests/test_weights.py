@@ -59,6 +59,9 @@ def test_compressible_weight_zero_with_zero_slope_at_support():
 
 
 def test_least_squares_weight_is_positive_inside_and_zero_at_support():
-    assert least_squares_weight(0.0, RE) == 1.0
-    assert least_squares_weight(0.5 * RE, RE) == pytest.approx(0.75)
-    assert least_squares_weight(RE, RE) == 0.0
+    # Called with r^2 and 1/re^2: w = 1 - (r/re)^2.
+    inverse = 1.0 / RE**2
+    assert least_squares_weight(0.0, inverse) == 1.0
+    assert least_squares_weight((0.5 * RE) ** 2, inverse) == pytest.approx(0.75)
+    assert least_squares_weight(RE**2, inverse) == pytest.approx(0.0, abs=1e-12)  # Round-off of r^2 / re^2
+    assert least_squares_weight((1.5 * RE) ** 2, inverse) == 0.0

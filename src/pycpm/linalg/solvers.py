@@ -8,16 +8,14 @@
   10, no pivoting, MMD ordering of A^T + A; the default COLAMD ordering with
   pivoting broke down as "exactly singular" on a 12.8k-unknown dam-break system),
   relative tolerance 1e-10, warm-started from the previous pressure.
-- ``amg``: PyAMG smoothed aggregation (set up as for a symmetric matrix: the PPE is
-  nearly symmetric, and the nonsymmetric set-up took 3.5 times as long, 0.22 s against
-  0.064 s at 4x10^4 unknowns, for one iteration less) as the preconditioner of
-  BiCGStab, warm-started from the previous pressure, relative tolerance 1e-6, checked
-  by the registry at 1e-5 instead of the direct solvers' 1e-8: the pressures then agree
-  with a direct solve to 0.1 % over a dam-break run (``tests/test_ppe.py``), far below
-  the noise of an impact peak. The hierarchy is rebuilt for every matrix, its Jacobi
-  prolongation smoother weighted by local bounds so that the set-up is deterministic.
-- ``auto``: ``pardiso`` (``superlu`` where pypardiso does not import) below 5x10^4
-  unknowns, ``amg`` from there on (the rule and its measurements: ``Auto``).
+- ``amg``: PyAMG as the preconditioner of BiCGStab, warm-started from the previous
+  pressure, relative tolerance 1e-6, checked by the registry at 1e-5 instead of the
+  direct solvers' 1e-8: the pressures then agree with a direct solve to 0.1 % over a
+  dam-break run (``tests/test_ppe.py``), far below the noise of an impact peak. The
+  hierarchy (classical AMG, direct interpolation; the measurements: ``Amg``) is rebuilt
+  for every matrix.
+- ``auto``: ``pardiso`` (``superlu`` where pypardiso does not import) below 4000
+  unknowns (1000 in 3D), ``amg`` from there on (the rule and its measurements: ``Auto``).
 """
 
 import numpy as np
@@ -109,6 +107,17 @@ class Gmres:
 
 @register("amg")
 class Amg:
+    """PyAMG classical (Ruge-Stueben) AMG with direct interpolation as the preconditioner of BiCGStab.
+
+    Measured on the balanced systems of ``physics.ppe`` (both right-hand sides of the split
+    source, set-up and solves, one thread): on the 2D dam break 0.75 s at 3.8x10^5 unknowns
+    (2 BiCGStab iterations a column) against 3.13 s for smoothed aggregation (10) and 3.61 s
+    for Pardiso; 2-5 iterations at 2x10^4 and 4x10^4 unknowns over 300 steps of the collapse,
+    where classical interpolation took 2-4 and smoothed aggregation 6-11; on a 3D dam break
+    (5.0x10^4 unknowns, 31 entries a row) 0.40 s against 0.42 s for smoothed aggregation and
+    0.77 s for classical interpolation. The set-up is deterministic (no random start vector).
+    """
+
     name = "amg"
     relative_tolerance = 1e-6
     residual_limit = 1e-5  # The registry's check for this solver (see the module docstring)
@@ -117,13 +126,10 @@ class Amg:
     def __init__(self):
         import pyamg  # A core dependency, imported only when this solver is chosen
 
-        self._build = pyamg.smoothed_aggregation_solver
+        self._build = pyamg.ruge_stuben_solver
 
     def solve(self, matrix, rhs, initial_guess=None, limits=None):
-        # Jacobi prolongation smoothing weighted by local (Gershgorin) bounds: the default
-        # estimates the spectral radius from a random start vector, so that two runs of one case
-        # built different hierarchies and differed in the last bits.
-        hierarchy = self._build(matrix.tocsr(), improve_candidates=None, smooth=("jacobi", {"weighting": "local"}))
+        hierarchy = self._build(matrix.tocsr(), interpolation="direct")
         columns = rhs.reshape(len(rhs), -1)
         guesses = np.zeros_like(columns) if initial_guess is None else initial_guess.reshape(columns.shape)
         tolerances = _tolerances(self.relative_tolerance, limits, columns.shape[1])
@@ -140,19 +146,16 @@ class Amg:
 class Auto:
     """Pardiso (SuperLU where it does not import) below AMG_FROM unknowns, AMG from there on.
 
-    The rule comes from ``pycpm bench`` on the 2D dam break, 2 threads (docs/performance.md):
-    PPE solve per step, Pardiso on 2 threads against AMG (single-threaded): 0.139 against
-    0.155 s at 2.0x10^4 unknowns, 0.364 / 0.376 s at 4.2x10^4, 0.751 / 0.752 s at 8.9x10^4,
-    1.774 / 1.377 s at 1.9x10^5, with time growing as N^1.26 for Pardiso and N^1.04 for AMG.
-    3D systems, whose rows hold about 29 entries on average against 13 in 2D, fill in far more
-    when factorised: on the 3D dam break (2 threads) Pardiso against AMG took 0.0078 / 0.0056 s
-    at 868 unknowns, 0.0149 / 0.0084 at 1590, 0.0368 / 0.0169 at 3310 and 0.0989 / 0.0364 s at
-    6338, so a system with more than ``WIDE_ROW`` entries per row goes to AMG from
-    ``AMG_FROM_WIDE`` unknowns.
+    Measured on the balanced systems (``physics.ppe``), 2 threads, median PPE solve per step
+    over a dam-break run, Pardiso against AMG: 2D 0.012 / 0.014 s at 2.7x10^3 unknowns,
+    0.029 / 0.021 s at 6x10^3, 0.083 / 0.052 s at 2.0x10^4; 3D (rows of about 30 entries
+    against 13 in 2D, which fill in far more when factorised) 0.009 / 0.007 s at 910
+    unknowns, 0.028 / 0.017 at 2.3x10^3 and 0.132 / 0.038 s at 6.4x10^3. A system with more
+    than ``WIDE_ROW`` entries per row therefore goes to AMG from ``AMG_FROM_WIDE`` unknowns.
     """
 
     name = "auto"
-    AMG_FROM = 50_000
+    AMG_FROM = 4_000
     WIDE_ROW, AMG_FROM_WIDE = 20.0, 1_000
 
     def __init__(self):

@@ -110,7 +110,10 @@ def _pair_coefficients(
     gradient,
     laplacian,
 ):
-    """Gradient (and, for a full fit, Laplacian) coefficients of particle i's pairs from the factored fit."""
+    """Gradient (and, for a full fit, Laplacian) coefficients of particle i's pairs from the factored fit.
+
+    ``spacing`` and ``radius`` come as 1/L0 and (L0/r_e)^2, the factors the pair loop multiplies by.
+    """
     terms = basis.shape[0]
     for a in range(dim + 1):
         for b in range(size):
@@ -130,20 +133,20 @@ def _pair_coefficients(
         j = indices[p]
         r2 = 0.0
         for a in range(dim):
-            dx[a] = (positions[j, a] - positions[i, a]) / spacing
+            dx[a] = (positions[j, a] - positions[i, a]) * spacing
             r2 += dx[a] * dx[a]
-        w = least_squares_weight(math.sqrt(r2) * spacing, radius)
+        w = least_squares_weight(r2, radius)
         _basis(dx, dim, basis)
         for a in range(dim):
             s = 0.0
             for b in range(size):
                 s += solution[a, b] * basis[b]
-            gradient[p, a] = w * w * s / spacing
+            gradient[p, a] = w * w * s * spacing
         if size == terms:
             s = 0.0
             for b in range(terms):
                 s += solution[dim, b] * basis[b]
-            laplacian[p] = w * w * s / (spacing * spacing)
+            laplacian[p] = w * w * s * (spacing * spacing)
 
 
 @numba.njit(cache=True, inline="always")
@@ -166,7 +169,7 @@ def _positive_laplacian(positions, offsets, indices, include, masked, i, dim, ra
         if masked and not include[p]:
             continue
         r2 = squared_distance(positions, i, indices[p])
-        w = least_squares_weight(math.sqrt(r2), radius)
+        w = least_squares_weight(r2, 1.0 / (radius * radius))
         laplacian[p] = w * w
         total += w * w * r2
     if total > 0.0:
@@ -194,6 +197,8 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
     laplacian = np.zeros(n_pairs)
     order = np.zeros(n, dtype=np.int8)
     n_chunks = (n + chunk - 1) // chunk
+    inverse_spacing = 1.0 / spacing
+    weight_scale = (spacing / radius) ** 2  # 1/r_e^2 in units of L0
     for t in numba.prange(n_chunks):
         moment = np.empty((terms, terms))
         factor = np.empty((terms, terms))
@@ -213,9 +218,9 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
                 j = indices[p]
                 r2 = 0.0
                 for a in range(dim):
-                    dx[a] = (positions[j, a] - positions[i, a]) / spacing
+                    dx[a] = (positions[j, a] - positions[i, a]) * inverse_spacing
                     r2 += dx[a] * dx[a]
-                w = least_squares_weight(math.sqrt(r2) * spacing, radius)
+                w = least_squares_weight(r2, weight_scale)
                 _basis(dx, dim, basis)
                 for a in range(terms):
                     wa = w * w * basis[a]
@@ -244,8 +249,8 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
                     i,
                     size,
                     dim,
-                    spacing,
-                    radius,
+                    inverse_spacing,
+                    weight_scale,
                     factor,
                     scale,
                     rhs,

@@ -45,8 +45,8 @@ def compressible_weight(r, re):
 
 
 @numba.njit(cache=True, inline="always")
-def least_squares_weight(r, re):
-    """Weight w_j of the least-squares fit (Eqs. 16-17), w = 1 - (r/re)^2.
+def least_squares_weight(r2, inverse_re2):
+    """Weight w_j of the least-squares fit (Eqs. 16-17), w = 1 - (r/re)^2, from r^2 and 1/re^2 (no root, no division).
 
     The seed leaves w_j open. This one is finite at r = 0 (a close pair does not
     dominate the fit), vanishes at re (coefficients change continuously as a
@@ -55,7 +55,7 @@ def least_squares_weight(r, re):
     derivatives: the equilibrated moment matrix of a particle on a flat free
     surface has condition number ~2e2 with it, against ~8e5 for a quartic spline.
     """
-    if r >= re:
+    q2 = r2 * inverse_re2
+    if q2 >= 1.0:
         return 0.0
-    q = r / re
-    return 1.0 - q * q
+    return 1.0 - q2

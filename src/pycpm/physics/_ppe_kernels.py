@@ -125,6 +125,35 @@ def fill_rows(
 
 
 @numba.njit(cache=True, parallel=True)
+def balance_mean_rows(indptr, columns, values, rhs, mean_row):
+    """Scale each ``mean_row`` row (and its right-hand side) by the coupling of the other rows to its unknown.
+
+    A mean row has unit diagonal, the fluid rows around it diagonals of order 1/(rho L0^2),
+    so that the system is symmetric in pattern but not in size, and classical AMG, which
+    reads strength row by row, built interpolations that diverged as V-cycles. The scale
+    s_w = -sum_f A_fw over the rows f in row w's pattern (the entries of column w, found
+    by bisection in the sorted rows) makes A_wf about A_fw; a row nobody couples to keeps
+    its scale 1. Scaling a row leaves the solution as it was.
+    """
+    n_rows = indptr.shape[0] - 1
+    for r in numba.prange(n_rows):
+        if not mean_row[r]:
+            continue
+        coupling = 0.0
+        for q in range(indptr[r], indptr[r + 1]):
+            f = columns[q]
+            if f == r or mean_row[f]:
+                continue
+            slot = _slot(columns, indptr[f], indptr[f + 1], r)
+            if slot >= 0:
+                coupling -= values[slot]
+        if coupling > 0.0:
+            for q in range(indptr[r], indptr[r + 1]):
+                values[q] *= coupling
+            rhs[r] *= coupling
+
+
+@numba.njit(cache=True, parallel=True)
 def pair_operator(
     offsets, indices, positions, kind, mean_row, phase, density, weights, laplacian, gravity, radius, source
 ):

@@ -1,4 +1,5 @@
-"""Numba kernels of the time step that are not operators: collisions, shifting, wall clearance."""
+"""Numba kernels of the time step that are not operators: predictor and corrector updates, collisions,
+shifting, wall clearance."""
 
 import math
 
@@ -6,6 +7,60 @@ import numba
 import numpy as np
 
 from pycpm._neighbour_kernels import squared_distance
+
+
+@numba.njit(cache=True, parallel=True)
+def predict(positions, velocities, is_fluid, viscosity, viscous, gravity, dt):
+    """Eqs. (3)-(4) for the fluid: v* = v + dt (nu lap v + g), r* = r + dt v*; wall and dummy particles keep theirs.
+
+    Returns (r*, v*) as new arrays; ``viscosity`` is each particle's kinematic viscosity nu.
+    """
+    n, dim = positions.shape
+    predicted = np.empty((n, dim))
+    predicted_velocity = np.empty((n, dim))
+    for i in numba.prange(n):
+        for a in range(dim):
+            v = velocities[i, a]
+            x = positions[i, a]
+            if is_fluid[i]:
+                v += dt * (viscosity[i] * viscous[i, a] + gravity[a])
+                x += dt * v
+            predicted_velocity[i, a] = v
+            predicted[i, a] = x
+    return predicted, predicted_velocity
+
+
+@numba.njit(cache=True, parallel=True)
+def add_scaled(target, is_fluid, factor, values):
+    """target_i += factor values_i for the fluid particles, in place (Eq. 11: v = v* - dt grad(p)/rho)."""
+    n, dim = target.shape
+    for i in numba.prange(n):
+        if is_fluid[i]:
+            for a in range(dim):
+                target[i, a] += factor * values[i, a]
+
+
+@numba.njit(cache=True, parallel=True)
+def advance(positions, start, predicted, velocities, is_fluid, dt):
+    """Eq. (12) into ``positions``: r = r^n + dt v for the fluid; wall and dummy particles at their r*."""
+    n, dim = positions.shape
+    for i in numba.prange(n):
+        for a in range(dim):
+            positions[i, a] = start[i, a] + dt * velocities[i, a] if is_fluid[i] else predicted[i, a]
+
+
+@numba.njit(cache=True, parallel=True)
+def largest_speed(velocities, is_fluid):
+    """max |v_i| over the fluid particles (0 without any)."""
+    n, dim = velocities.shape
+    largest = 0.0
+    for i in numba.prange(n):
+        if is_fluid[i]:
+            s = 0.0
+            for a in range(dim):
+                s += velocities[i, a] * velocities[i, a]
+            largest = max(largest, s)
+    return math.sqrt(largest)
 
 
 @numba.njit(cache=True, parallel=True)

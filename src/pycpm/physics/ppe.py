@@ -9,7 +9,9 @@ atmospheric pressure, dry wall, fluid without a fit), or a dummy that
 stands for its wall particle plus the hydrostatic head. Rows are stored negated
 (-sum_j a_ij (p_j - p_i) + c_i p_i = -source_i), so the diagonal is positive; the pattern
 is the neighbour list's restricted to the unknowns, plus the diagonal, written in
-place without COO or sorting.
+place without COO or sorting. The mean rows (wall particles, held fluid: shares
+summing to one) are then scaled to the size of the fluid rows' couplings to them
+(``_ppe_kernels.balance_mean_rows``): same solution, a system AMG can coarsen.
 """
 
 from dataclasses import dataclass
@@ -43,9 +45,11 @@ def assemble(
     previous: np.ndarray,
     source: np.ndarray,
     compressibility: np.ndarray,
+    mean_row: np.ndarray | None = None,
 ) -> PressureSystem:
     """Assemble -sum_j a_ij (p_j - p_i) + c_i p_i = -source_i over the unknown particles (c_i: ``compressibility``,
-    zero but for air rows, Eq. 21)."""
+    zero but for air rows, Eq. 21). ``mean_row`` flags the particles whose row is a weighted mean of its
+    neighbours (balanced, see the module docstring); None: none."""
     particle_of_row = np.flatnonzero(role == UNKNOWN)
     row_of = np.full(len(role), -1, dtype=np.int64)
     row_of[particle_of_row] = np.arange(len(particle_of_row))
@@ -74,6 +78,8 @@ def assemble(
         values,
         rhs,
     )
+    if mean_row is not None:
+        kernels.balance_mean_rows(indptr, columns, values, rhs, mean_row[particle_of_row])
     size = len(particle_of_row)
     matrix = scipy.sparse.csr_matrix((values, columns, indptr), shape=(size, size))
     matrix.has_sorted_indices = True

@@ -140,8 +140,7 @@ class TimeStepper:
     def stable_time_step(self) -> float:
         """Eq. (13): dt <= C_max L0 / v_max, with bounds for rest (gravity) and viscosity."""
         p = self.particles
-        fluid = p.kind == Kind.FLUID
-        speed = np.sqrt(np.max(np.sum(p.velocity[fluid] ** 2, axis=1), initial=0.0))
+        speed = kernels.largest_speed(p.velocity, p.kind == Kind.FLUID)
         cfl = self.case.time_step.cfl
         bounds = [np.inf if speed == 0.0 else cfl * self.spacing / speed]
         g = np.linalg.norm(self.gravity)
@@ -175,12 +174,9 @@ class TimeStepper:
                 taylor_coefficients(p.position, neighbours, self.spacing, max_order=fits),
             )
         viscous = vector_laplacian(self.viscous_operators[1], self.viscous_operators[0], p.velocity)
-        nu = self._kinematic_viscosity[p.fluid][:, None]
-        predicted_velocity = p.velocity.copy()
-        predicted_velocity[fluid] += dt * (nu[fluid] * viscous[fluid] + self.gravity)
+        nu = self._kinematic_viscosity[p.fluid]
         start = p.position.copy()
-        predicted = start.copy()
-        predicted[fluid] += dt * predicted_velocity[fluid]
+        predicted, predicted_velocity = kernels.predict(start, p.velocity, fluid, nu, viscous, self.gravity, dt)
         # Moving walls at t + dt with their velocity there; their dummies' hydrostatics and
         # the wall rows use the effective gravity g - a_wall (design.md §2).
         walls = self.walls.state(p, self.time + dt)
@@ -232,8 +228,9 @@ class TimeStepper:
         role, known = self._roles(fluid, surface, wet, coefficients.fit_order, held)
         head = dummy_heads(predicted, p.kind, p.nearest_wall, pair_density, effective_gravity)
         gauge = p.pressure - atmospheric
+        mean_row = (p.kind == Kind.WALL) | held
         operator, source = self._pressure_operator(
-            neighbours, coefficients, predicted, held, phase, pair_density, weights, source, effective_gravity
+            neighbours, coefficients, predicted, mean_row, phase, pair_density, weights, source, effective_gravity
         )
         system = ppe.assemble(
             neighbours,
@@ -246,6 +243,7 @@ class TimeStepper:
             gauge,
             source,
             compressibility,
+            mean_row,
         )
         self.last_system = system
         rows = system.particle_of_row
@@ -268,7 +266,7 @@ class TimeStepper:
         # 6. Corrector, Eqs. (11)-(12) with Eq. (18), then the collision model.
         pressure_gradient = two_phase_gradient(coefficients, neighbours, gauge, weights)
         velocity = predicted_velocity
-        velocity[fluid] -= dt * pressure_gradient[fluid]
+        kernels.add_scaled(velocity, fluid, -dt, pressure_gradient)
         if self.numerics.collision_distance > 0:
             velocity += kernels.collide(
                 predicted,
@@ -280,17 +278,16 @@ class TimeStepper:
                 self.numerics.collision_distance * self.spacing,
                 self.numerics.collision_restitution,
             )
-        p.velocity[fluid] = velocity[fluid]
-        p.position[fluid] = start[fluid] + dt * velocity[fluid]
-        p.position[solid], p.velocity[solid] = predicted[solid], velocity[solid]
+        p.velocity[:] = velocity
+        kernels.advance(p.position, start, predicted, velocity, fluid, dt)
         if density_source is not None:
             potential = np.zeros(len(p))
             potential[rows] = solution[:, 1]
             potential[dummy] = potential[p.nearest_wall[dummy]]
             correction = two_phase_gradient(coefficients, neighbours, potential, weights)
-            p.position[fluid] -= dt * dt * correction[fluid]
+            kernels.add_scaled(p.position, fluid, -dt * dt, correction)
         if self.numerics.shifting > 0:
-            speed = float(np.sqrt(np.max(np.sum(p.velocity[fluid] ** 2, axis=1), initial=0.0)))
+            speed = kernels.largest_speed(p.velocity, fluid)
             p.position += kernels.shifting(
                 p.position,
                 speed,
@@ -359,12 +356,12 @@ class TimeStepper:
         return flow_divergence / dt, alpha * density_error
 
     def _pressure_operator(
-        self, neighbours, coefficients, predicted, held, phase, pair_density, weights, source, effective_gravity
+        self, neighbours, coefficients, predicted, mean_row, phase, pair_density, weights, source, effective_gravity
     ):
         """Per-pair coefficients and per-row sources of the pressure system.
 
-        Fluid rows: Eq. (19), a_ij = f_ij C_ij with the pair ``weights`` f_ij. Wall rows
-        and those of ``held`` fluid (voids inside air), over neighbours of the row's phase:
+        Fluid rows: Eq. (19), a_ij = f_ij C_ij with the pair ``weights`` f_ij. ``mean_row`` rows (wall
+        particles and held fluid, voids inside air), over neighbours of the row's phase:
         the pressure is the weighted mean of its fluid neighbours' pressures carried to
         the wall by hydrostatics, p_w = sum_f a_wf (p_f + rho_f (g - a_w).(r_w - r_f)),
         a_wf = W_wf / sum_f W_wf with W = (1 - (r/r_e)^2)^2 (the wall condition of
@@ -380,7 +377,7 @@ class TimeStepper:
             neighbours.indices,
             predicted,
             p.kind,
-            (p.kind == Kind.WALL) | held,
+            mean_row,
             phase,
             pair_density,
             weights,
