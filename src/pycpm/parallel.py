@@ -1,4 +1,4 @@
-"""Thread count of the parallel kernels (Numba) and of MKL (Pardiso), set together."""
+"""Thread count of the parallel kernels (Numba) and of MKL (Pardiso), set together; OpenBLAS kept on one thread."""
 
 import ctypes
 
@@ -26,3 +26,16 @@ def set_threads(threads: int) -> None:
     except ImportError:
         return
     pypardiso_solver.libmkl.MKL_Set_Num_Threads(ctypes.c_int(threads))
+
+
+def keep_blas_single_threaded() -> None:
+    """Run the OpenBLAS libraries NumPy and SciPy load (and PyAMG's Krylov loops call) on one thread.
+
+    Their vector operations gain nothing from threads, and their idle threads spin: on the
+    2D dam break at 5.1x10^4 particles and 2 threads the stages after each AMG solve took
+    0.100-0.116 s a step with OpenBLAS on 2 threads, 0.051-0.057 s with it on one (one
+    Numba thread: 0.085 s).
+    """
+    from threadpoolctl import ThreadpoolController
+
+    ThreadpoolController().select(internal_api="openblas").limit(limits=1)
