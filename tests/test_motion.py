@@ -153,3 +153,57 @@ def test_paddle_on_the_floor_is_trimmed_and_slides_without_leaking():
         distance, _ = cKDTree(particles.position[floor]).query(particles.position[paddle])
         assert distance.min() >= case.particle_spacing * (1 - 1e-9)
     assert stepper.walls.of("paddle").kinematics(np.zeros((1, 2)), 1.3 / 4).position[0, 0] == pytest.approx(-0.05048)
+
+
+PISTON_BOX = """
+name = "piston-box"
+description = "The sea wall's piston in a 0.4 m box"
+dimensions = 2
+particle_spacing = 0.005
+end_time = 0.1
+gravity = [0.0, -9.81]
+
+[numerics]
+clamp_negative_pressure = {clamp}
+
+[fluids.water]
+density = 1000.0
+viscosity = 0.001
+
+[[regions]]
+fluid = "water"
+box = [[0.0, 0.0], [0.4, 0.35]]
+
+[[walls]]
+name = "flume"
+polyline = [[-0.3, 0.0], [0.4, 0.0], [0.4, 0.6]]
+
+[[walls]]
+name = "paddle"
+polyline = [[0.0, 0.6], [0.0, 0.0]]
+motion = "piston"
+
+[motions.piston]
+type = "translation"
+axis = "x"
+amplitude = {amplitude}
+omega = {omega}
+"""
+
+
+def test_water_follows_the_sea_walls_paddle_as_it_withdraws(tmp_path):
+    """The sea wall's piston starts at its largest speed (0.244 m/s), away from the water: with the case's pressure
+    setting the water follows it. Measured after 0.1 s at L0 = 0.005 m: the fastest water 0.38 m/s; with the gauge
+    pressure clamped at zero (the dam break's setting) the upper water left the paddle and fell, 1.19 m/s."""
+    seawall = load_case("seawall").case
+    piston = seawall.motions["piston"]
+    path = tmp_path / "piston-box.toml"
+    clamp = str(seawall.numerics.clamp_negative_pressure).lower()
+    path.write_text(PISTON_BOX.format(clamp=clamp, amplitude=piston.amplitude, omega=piston.omega), encoding="utf-8")
+    case = load_case(str(path)).case
+    stepper = TimeStepper(case, build_particles(case))
+    for _ in range(100):
+        stepper.step(0.001)
+    fluid = stepper.particles.kind == Kind.FLUID
+    fastest = np.linalg.norm(stepper.particles.velocity[fluid], axis=1).max()
+    assert fastest < 2.0 * abs(piston.amplitude) * piston.omega
