@@ -99,8 +99,8 @@ def _pair_coefficients(
     i,
     size,
     dim,
-    spacing,
-    radius,
+    inverse_spacing,
+    weight_scale,
     factor,
     scale,
     rhs,
@@ -112,7 +112,7 @@ def _pair_coefficients(
 ):
     """Gradient (and, for a full fit, Laplacian) coefficients of particle i's pairs from the factored fit.
 
-    ``spacing`` and ``radius`` come as 1/L0 and (L0/r_e)^2, the factors the pair loop multiplies by.
+    ``inverse_spacing`` is 1/L0 and ``weight_scale`` (L0/r_e)^2, the factors the pair loop multiplies by.
     """
     terms = basis.shape[0]
     for a in range(dim + 1):
@@ -133,20 +133,20 @@ def _pair_coefficients(
         j = indices[p]
         r2 = 0.0
         for a in range(dim):
-            dx[a] = (positions[j, a] - positions[i, a]) * spacing
+            dx[a] = (positions[j, a] - positions[i, a]) * inverse_spacing
             r2 += dx[a] * dx[a]
-        w = least_squares_weight(r2, radius)
+        w = least_squares_weight(r2, weight_scale)
         _basis(dx, dim, basis)
         for a in range(dim):
             s = 0.0
             for b in range(size):
                 s += solution[a, b] * basis[b]
-            gradient[p, a] = w * w * s * spacing
+            gradient[p, a] = w * w * s * inverse_spacing
         if size == terms:
             s = 0.0
             for b in range(terms):
                 s += solution[dim, b] * basis[b]
-            laplacian[p] = w * w * s * (spacing * spacing)
+            laplacian[p] = w * w * s * (inverse_spacing * inverse_spacing)
 
 
 @numba.njit(cache=True, inline="always")
