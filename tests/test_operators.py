@@ -155,7 +155,7 @@ def test_fallbacks_never_give_nan():
         [
             [0.0, 0.0],
             [0.01, 0.0],
-            [0.02, 0.0],  # Colinear: no second direction
+            [0.02, 0.0],  # Colinear: no second direction; the gradient along the line
             [1.0, 1.0],  # Isolated
             [2.0, 2.0],
             [2.01, 2.0],
@@ -164,13 +164,33 @@ def test_fallbacks_never_give_nan():
     )
     neighbours = find_neighbours(points, influence_radius(spacing))
     coefficients = taylor_coefficients(points, neighbours, spacing)
-    assert coefficients.fit_order.tolist() == [0, 0, 0, 0, 1, 1, 1]
+    assert coefficients.fit_order.tolist() == [1, 1, 1, 0, 1, 1, 1]
     assert np.all(np.isfinite(coefficients.gradient)) and np.all(np.isfinite(coefficients.laplacian))
     values = 3.0 * points[:, 0] - 2.0 * points[:, 1]
     grad = gradient(coefficients, neighbours, values)
     np.testing.assert_allclose(grad[4:], [[3.0, -2.0]] * 3, rtol=1e-10)
-    assert np.all(grad[:4] == 0.0)
+    np.testing.assert_allclose(grad[:3], [[3.0, 0.0]] * 3, rtol=1e-10, atol=1e-12)
+    assert np.all(grad[3] == 0.0)
     assert np.all(laplacian(coefficients, neighbours, values)[4:] == 0.0)
+
+
+def test_nearly_colinear_neighbours_give_the_gradient_along_their_line():
+    # A splash's tip from an air-pocket run: a surface particle whose two neighbours lie 0.75
+    # degrees apart. The full least-squares gradient of a field that varies across their line
+    # by round-off-size amounts was ~1e4 times its along-line part; projected, it is that part.
+    spacing = 0.01
+    points = np.array([[0.0, 0.0], [-0.69007653, -0.94772349], [0.32080389, 0.45256595]]) * spacing
+    neighbours = find_neighbours(points, influence_radius(spacing))
+    coefficients = taylor_coefficients(points, neighbours, spacing, max_order=np.array([1, 0, 0], np.int8))
+    along = points[2] / np.linalg.norm(points[2])
+    across = np.array([-along[1], along[0]])
+    for direction, expected in ((along, along), (across, 0.0 * along)):
+        grad = gradient(coefficients, neighbours, points @ direction)[0]
+        np.testing.assert_allclose(grad, expected, atol=0.02)
+    # The pressure pattern that threw the particle out (gauge -1568 Pa, 0 Pa, 0 Pa): the
+    # acceleration is of the order of the difference over the distance, 1.3e5 Pa/m.
+    grad = gradient(coefficients, neighbours, np.array([0.0, -1568.0, 0.0]))[0]
+    assert np.linalg.norm(grad) < 2.0e5
 
 
 def test_two_rows_of_neighbours_fall_back_to_first_order():

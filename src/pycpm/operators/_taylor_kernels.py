@@ -22,6 +22,14 @@ MIN_PIVOT = 1e-6
 # second-order Laplacian (round-off); beyond it the particle takes the positive
 # first-order Laplacian instead (see taylor.py).
 NEGATIVE_WEIGHT = 1e-9
+# Smallest eigenvalue, against the largest, of the gradient block (the leading
+# dim x dim of the moment matrix) for a direction the neighbours resolve: two alike
+# neighbours within 11.4 degrees of one line give tan^2(11.4 / 2) = 1e-2. Below it the
+# least-squares gradient across their line is the difference along it amplified up to
+# 1/sqrt(eigenvalue); one surface particle of an air-pocket run, its two neighbours
+# 0.75 degrees off a line, was thrown out at 8 m/s in one step. Such a gradient is projected on the directions
+# that pass (see taylor.py).
+GRADIENT_EIGENVALUE = 1e-2
 
 
 @numba.njit(cache=True, inline="always")
@@ -90,31 +98,9 @@ def _solve_equilibrated(factor, scale, size, rhs, out):
 
 
 @numba.njit(cache=True, inline="always")
-def _pair_coefficients(
-    positions,
-    offsets,
-    indices,
-    include,
-    masked,
-    i,
-    size,
-    dim,
-    inverse_spacing,
-    weight_scale,
-    factor,
-    scale,
-    rhs,
-    solution,
-    basis,
-    dx,
-    gradient,
-    laplacian,
-):
-    """Gradient (and, for a full fit, Laplacian) coefficients of particle i's pairs from the factored fit.
-
-    ``inverse_spacing`` is 1/L0 and ``weight_scale`` (L0/r_e)^2, the factors the pair loop multiplies by.
-    """
-    terms = basis.shape[0]
+def _fit_solutions(factor, scale, size, dim, rhs, solution):
+    """Rows of M^-1 that give the gradient (rows 0..dim-1) and, for a full fit, the Laplacian (row dim)."""
+    terms = rhs.shape[0]
     for a in range(dim + 1):
         for b in range(size):
             rhs[b] = 0.0
@@ -126,6 +112,78 @@ def _pair_coefficients(
         else:
             continue
         _solve_equilibrated(factor, scale, size, rhs, solution[a])
+
+
+@numba.njit(cache=True, inline="always")
+def _gradient_resolved(moment, dim):
+    """True when det and trace of the gradient block G (the leading dim x dim of M) prove its
+    eigenvalue ratio at least GRADIENT_EIGENVALUE, with no eigen-decomposition.
+
+    The largest eigenvalue is at most tr(G) and the others at most that, so the smallest is
+    at least det(G) / tr(G)^(dim - 1): det(G) >= GRADIENT_EIGENVALUE tr(G)^dim suffices.
+    """
+    if dim == 2:
+        determinant = moment[0, 0] * moment[1, 1] - moment[0, 1] * moment[0, 1]
+        trace = moment[0, 0] + moment[1, 1]
+    else:
+        determinant = (
+            moment[0, 0] * (moment[1, 1] * moment[2, 2] - moment[1, 2] * moment[1, 2])
+            - moment[0, 1] * (moment[0, 1] * moment[2, 2] - moment[1, 2] * moment[0, 2])
+            + moment[0, 2] * (moment[0, 1] * moment[1, 2] - moment[1, 1] * moment[0, 2])
+        )
+        trace = moment[0, 0] + moment[1, 1] + moment[2, 2]
+    return trace > 0.0 and determinant >= GRADIENT_EIGENVALUE * trace**dim
+
+
+@numba.njit(cache=True)
+def _projected_gradient(moment, dim, solution):
+    """Least-squares gradient on the directions the neighbours resolve, in ``solution[:dim, :dim]``.
+
+    The gradient block G (the leading dim x dim of M, in units of L0: rotating the
+    neighbours rotates its eigenvectors) is decomposed, G = sum_k lambda_k v_k v_k^T;
+    directions with lambda_k >= GRADIENT_EIGENVALUE lambda_max are kept and the gradient
+    rows are sum_kept v_k v_k^T / lambda_k. Returns the number of directions kept (dim:
+    the ordinary first-order fit; 0: no gradient).
+    """
+    values, vectors = np.linalg.eigh(np.ascontiguousarray(moment[:dim, :dim]))
+    largest = values[dim - 1]
+    kept = 0
+    for a in range(dim):
+        for b in range(dim):
+            solution[a, b] = 0.0
+    for k in range(dim):
+        if values[k] <= 0.0 or values[k] < GRADIENT_EIGENVALUE * largest:
+            continue
+        kept += 1
+        for a in range(dim):
+            for b in range(dim):
+                solution[a, b] += vectors[a, k] * vectors[b, k] / values[k]
+    return kept
+
+
+@numba.njit(cache=True, inline="always")
+def _pair_coefficients(
+    positions,
+    offsets,
+    indices,
+    include,
+    masked,
+    i,
+    size,
+    dim,
+    inverse_spacing,
+    weight_scale,
+    solution,
+    basis,
+    dx,
+    gradient,
+    laplacian,
+):
+    """Gradient (and, for a full fit, Laplacian) coefficients of particle i's pairs from the rows of M^-1.
+
+    ``inverse_spacing`` is 1/L0 and ``weight_scale`` (L0/r_e)^2, the factors the pair loop multiplies by.
+    """
+    terms = basis.shape[0]
     for p in range(offsets[i], offsets[i + 1]):
         laplacian[p] = 0.0
         if masked and not include[p]:
@@ -231,15 +289,21 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
                     moment[a, b] = moment[b, a]
             capped = limited and max_order[i] == 1
             valid = _cholesky_equilibrated(moment, scale, factor, dim if capped else terms)
-            if valid == terms:
-                size = terms
-            elif valid >= dim:
-                # First-order fallback: the leading dim x dim block is already factored.
+            projected = False
+            if valid < dim or not _gradient_resolved(moment, dim):
+                kept = _projected_gradient(moment, dim, solution)
+                if kept == 0:
+                    order[i] = 0
+                    continue
+                projected = kept < dim or valid < dim
+            if projected or valid < terms:
+                # First-order fallback: the leading dim x dim block is already factored (or projected).
                 size = dim
             else:
-                order[i] = 0
-                continue
+                size = terms
             while True:
+                if not projected:
+                    _fit_solutions(factor, scale, size, dim, rhs, solution)
                 _pair_coefficients(
                     positions,
                     offsets,
@@ -251,9 +315,6 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
                     dim,
                     inverse_spacing,
                     weight_scale,
-                    factor,
-                    scale,
-                    rhs,
                     solution,
                     basis,
                     dx,
