@@ -95,7 +95,8 @@ def test_dominant_frequency_of_a_ringing_pocket():
 
 
 def test_air_pocket_container_matches_its_case_and_the_seed():
-    """The Eq. (25) dimensions are the case file's; their bounds are within 0.5 % of the seed's 5.668-6.507 Hz."""
+    """The Eq. (25) dimensions are the case file's; their bounds are within 1 % of the seed's 5.668-6.507 Hz
+    (the case's dimensions are whole centimetres, so that its coarse 0.01 m lattice fits them: +0.65 %)."""
     from pycpm.case import load_case
     from pycpm.validation.air_pocket import Container, frequency_bounds
 
@@ -108,7 +109,8 @@ def test_air_pocket_container_matches_its_case_and_the_seed():
     assert air.box[0][1] == pytest.approx(c.depth) and air.box[1][1] == pytest.approx(c.right_height)
     assert air.box[1][0] - air.box[0][0] == pytest.approx(c.right_length)
     low, high = frequency_bounds(c, 1000.0, case.atmospheric_pressure, 1.4)
-    assert low == pytest.approx(5.668, rel=5e-3) and high == pytest.approx(6.507, rel=5e-3)
+    assert low == pytest.approx(5.668, rel=1e-2) and high == pytest.approx(6.507, rel=1e-2)
+    assert c.right_length == pytest.approx(c.channel_height)  # One cross-section: Eq. (25)'s mass is the moved mass
 
 
 def test_fitted_period_of_a_damped_noisy_sinusoid():

@@ -10,8 +10,8 @@ signal's spectrum. The run reports the peak air pressure and its time, the lowes
 pressure (the below-atmospheric phase) and the dominant frequency of P_A1 after the impact,
 checked against the Eq. (25) bounds.
 
-Not in CI: the coarse run takes two minutes here and its ringing (4.4 Hz at L0 = 0.01 m) is
-not yet within the bounds (docs/theory.md, known limitations).
+Not in CI: the coarse run takes two minutes here and its ringing (5.28 Hz at L0 = 0.01 m, 7.5 %
+under the lower bound) is not yet within the bounds (docs/theory.md, known limitations).
 """
 
 import time
@@ -38,10 +38,10 @@ class Container:
     """The dimensions of the ``air-pocket`` case (see its file) that Eq. (25) needs [m]."""
 
     depth: float = 0.18  # Initial water depth in both tanks
-    channel_length: float = 0.37
+    channel_length: float = 0.28
     channel_height: float = 0.11
-    right_length: float = 0.15  # L_R
-    right_height: float = 0.43  # Lid above the floor
+    right_length: float = 0.11  # L_R
+    right_height: float = 0.42  # Lid above the floor
 
     @property
     def air_height(self) -> float:  # H_a0
