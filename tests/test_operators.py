@@ -176,8 +176,9 @@ def test_fallbacks_never_give_nan():
 
 def test_nearly_colinear_neighbours_give_the_gradient_along_their_line():
     # A splash's tip from an air-pocket run: a surface particle whose two neighbours lie 0.75
-    # degrees apart. The full least-squares gradient of a field that varies across their line
-    # by round-off-size amounts was ~1e4 times its along-line part; projected, it is that part.
+    # degrees off one line. The full least-squares gradient of a field across their line is
+    # its along-line differences amplified (the old fit: 1 for the across field, and 8.6e6 Pa/m
+    # for the run's pressures); projected, only the along-line part is left.
     spacing = 0.01
     points = np.array([[0.0, 0.0], [-0.69007653, -0.94772349], [0.32080389, 0.45256595]]) * spacing
     neighbours = find_neighbours(points, influence_radius(spacing))

@@ -27,8 +27,8 @@ NEGATIVE_WEIGHT = 1e-9
 # neighbours within 11.4 degrees of one line give tan^2(11.4 / 2) = 1e-2. Below it the
 # least-squares gradient across their line is the difference along it amplified up to
 # 1/sqrt(eigenvalue); one surface particle of an air-pocket run, its two neighbours
-# 0.75 degrees off a line, was thrown out at 8 m/s in one step. Such a gradient is projected on the directions
-# that pass (see taylor.py).
+# 0.75 degrees off a line, was thrown out at 8 m/s in one step. Such a gradient is
+# projected on the directions that pass (see taylor.py).
 GRADIENT_EIGENVALUE = 1e-2
 
 

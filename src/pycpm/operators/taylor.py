@@ -22,13 +22,14 @@ support that Taylor term. Then
   (weights -1.55 to 1.43 / L0^2, diagonal 7e-4 / L0^2) took 399 kPa among
   neighbours at 0 to 59 kPa. A fit capped at order 1 (``max_order``) has no
   Laplacian;
-- a gradient the neighbours resolve poorly (an eigenvalue of the gradient
-  block of the moment matrix below ``GRADIENT_EIGENVALUE`` = 1e-2 of the largest: neighbours on
-  one line, or two of them a few degrees apart, as at a splash's tip) is projected
-  on the directions they resolve: the least-squares gradient through the truncated
-  eigen-decomposition, exact for linear fields along those directions and zero
-  across them, instead of the pressure difference along a line amplified across it
-  (order 1, positive Laplacian as above);
+- a gradient the neighbours resolve poorly (an eigenvalue of the gradient block
+  of the moment matrix below ``GRADIENT_EIGENVALUE`` = 1e-2 of the largest:
+  neighbours on one line, or two of them within 11.4 degrees of one, as at a
+  splash's tip) is projected on the directions they resolve: the least-squares
+  gradient through the truncated eigen-decomposition, exact for linear fields
+  along those directions and zero across them, instead of the pressure
+  difference along a line amplified across it (order 1, positive Laplacian as
+  above);
 - order 0: no direction resolved (an isolated particle); all coefficients are zero.
 ``TaylorCoefficients.fit_order`` records which applies to each particle, so that
 the physics can treat such particles deliberately; no coefficient is ever NaN.
