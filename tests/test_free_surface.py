@@ -85,3 +85,14 @@ def test_falling_droplet_flags_its_outer_shell(dim):
     surface = detect_free_surface(positions, neighbours, kind, np.zeros_like(positions), SPACING)
     assert surface[radius >= 5.5].all() if dim == 2 else surface[radius >= 5.8].all()
     assert not surface[radius <= 4.5].any()
+
+
+def test_particle_in_spray_is_on_the_free_surface():
+    """The cloud of the air-pocket run's run-up that threw a particle out at 13 m/s: five
+    neighbours 1.8 L0 apart, each ball of radius L0 around it touching one, yet spray."""
+    offsets = np.array([[-1.736, -0.132], [-1.849, 0.347], [0.209, -0.493], [0.915, -1.48], [0.405, 1.13]])
+    positions = np.vstack([[0.0, 0.0], offsets]) * SPACING
+    kind = np.full(len(positions), Kind.FLUID, dtype=np.int8)
+    neighbours = find_neighbours(positions, influence_radius(SPACING))
+    surface = detect_free_surface(positions, neighbours, kind, np.zeros_like(positions), SPACING)
+    assert surface[0]

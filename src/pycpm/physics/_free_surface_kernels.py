@@ -52,7 +52,9 @@ def _void_at(positions, offsets, indices, kind, normal, i, direction, probe):
 
 
 @numba.njit(cache=True, parallel=True)
-def surface_flags(positions, offsets, indices, kind, normal, directions, probe, radius, min_fluid_neighbours):
+def surface_flags(
+    positions, offsets, indices, kind, normal, directions, probe, radius, min_fluid_neighbours, min_neighbours
+):
     """Free-surface flag of each fluid particle by the void test (see free_surface.py)."""
     n, dim = positions.shape
     flags = np.zeros(n, dtype=np.bool_)
@@ -70,7 +72,7 @@ def surface_flags(positions, offsets, indices, kind, normal, directions, probe, 
             w = 1.0 - squared_distance(positions, i, j) / (radius * radius)
             for a in range(dim):
                 outward[a] -= w * (positions[j, a] - positions[i, a])
-        if fluid_neighbours < min_fluid_neighbours:
+        if fluid_neighbours < min_fluid_neighbours or offsets[i + 1] - offsets[i] < min_neighbours:
             flags[i] = True
             continue
         length = np.sqrt(np.sum(outward * outward))

@@ -9,6 +9,12 @@ import numpy as np
 from pycpm._neighbour_kernels import squared_distance
 
 
+#: Largest diffusion number D / h^2 of particle shifting. Repeated shifting starts to grow a
+#: step-to-step alternation at 0.51 on a perturbed lattice (2D and 3D) and between 0.45 and 0.5
+#: on the disordered water of a sloshing run; this is half of that.
+SHIFTING_DIFFUSION = 0.25
+
+
 @numba.njit(cache=True, parallel=True)
 def predict(positions, velocities, is_fluid, viscosity, viscous, gravity, dt):
     """Eqs. (3)-(4) for the fluid: v* = v + dt (nu lap v + g), r* = r + dt v*; wall and dummy particles keep theirs.
@@ -106,6 +112,11 @@ def shifting(positions, speed, is_fluid, near_surface, offsets, indices, spacing
     U is the largest fluid speed of the step, so that slow regions (a wall corner
     under a fast jet) are kept regular too; a fluid at rest is not shifted.
 
+    The shift is an explicit diffusion of the concentration with diffusion number D / h^2,
+    D is capped at SHIFTING_DIFFUSION h^2. Uncapped, one splash particle at
+    3.9 m/s with dt = 0.5 ms (D / h^2 = 0.74) made the whole air-pocket run alternate
+    from step to step (tens of kPa within 10 ms).
+
     dr_i = -D grad C_i, C the particle concentration sum_j L0^d W(r_ij) with the
     Wendland C2 kernel of support r_e = 2h; wall and dummy particles count, so nothing
     is shifted into a wall. Water and air particles count alike, so a water-air interface
@@ -130,7 +141,7 @@ def shifting(positions, speed, is_fluid, near_surface, offsets, indices, spacing
             slope = norm * (-5.0 * q * (1.0 - 0.5 * q) ** 3) / h  # dW/dr
             for a in range(dim):
                 gradient[a] -= volume * slope * (positions[j, a] - positions[i, a]) / r  # grad_i W_ij
-        scale = -coefficient * h * speed * dt
+        scale = -min(coefficient * h * speed * dt, SHIFTING_DIFFUSION * h * h)
         for a in range(dim):
             shift[i, a] = scale * gradient[a]
         if near_surface[i]:

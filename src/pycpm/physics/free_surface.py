@@ -16,7 +16,13 @@ ball may not sit inside a wall, the wall beside fluid is not a void. The directi
 tried are the outward direction of the fluid neighbourhood and a fixed set (12 at
 30 degrees in 2D, the 26 of the cube's neighbours in 3D), so a particle at a contact
 line, whose outward direction a wall bends, is still found. A particle with fewer
-than ``dim + 1`` fluid neighbours is on the free surface.
+than ``dim + 1`` fluid neighbours is on the free surface, and so is one with fewer than
+half as many neighbours of any kind as a particle of a square lattice has (6 of 12 in 2D,
+16 of 32 in 3D at r_e = 2.1 L0): a particle in spray. Between five neighbours 1.8 L0 apart
+every ball of radius L0 may still touch one, and such a particle took a second-order fit
+through exactly its five neighbours, whose gradient coefficients reached 17 / L0: in the
+air-pocket run one was thrown from the left wall's run-up at 13 m/s in one step. No
+interior particle of that run had fewer than 7.
 """
 
 from itertools import product
@@ -56,4 +62,13 @@ def detect_free_surface(
         PROBE_DISTANCE * particle_spacing,
         float(neighbours.influence_radius),
         dim + 1,
+        lattice_neighbours(dim, neighbours.influence_radius / particle_spacing) // 2,
     )
+
+
+def lattice_neighbours(dim: int, radius: float) -> int:
+    """Neighbours within ``radius`` (in units of the spacing) of a node of a square (cubic) lattice."""
+    reach = int(np.floor(radius))
+    offsets = np.array(list(product(range(-reach, reach + 1), repeat=dim)))
+    distance = np.sqrt(np.sum(offsets**2, axis=1))
+    return int(np.sum((distance > 0) & (distance < radius)))

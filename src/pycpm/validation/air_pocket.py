@@ -10,8 +10,9 @@ signal's spectrum. The run reports the peak air pressure and its time, the lowes
 pressure (the below-atmospheric phase) and the dominant frequency of P_A1 after the impact,
 checked against the Eq. (25) bounds.
 
-Not in CI: the coarse run takes two minutes here and its ringing (5.28 Hz at L0 = 0.01 m, 7.5 %
-under the lower bound) is not yet within the bounds (docs/theory.md, known limitations).
+Not in CI: the coarse run takes 1.5 minutes here and its ringing (5.10 Hz at L0 = 0.01 m, 5.16 Hz
+at 0.005 m, 10 % under the lower bound) is not yet within the bounds (docs/theory.md, known
+limitations).
 """
 
 import time

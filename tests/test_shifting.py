@@ -1,0 +1,68 @@
+"""Particle shifting (physics/_step_kernels.shifting): the size of the shift and its stability."""
+
+import numpy as np
+import pytest
+
+from pycpm.neighbors import find_neighbours
+from pycpm.operators import influence_radius
+from pycpm.physics._step_kernels import SHIFTING_DIFFUSION, shifting
+
+SPACING = 0.005
+RADIUS = influence_radius(SPACING)
+H = 0.5 * RADIUS
+DT = 1e-3
+
+
+def perturbed_lattice(seed=0, n=30):
+    lattice = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2) * SPACING
+    inner = np.all((lattice > 4 * SPACING) & (lattice < (n - 5) * SPACING), axis=1)
+    noise = np.random.default_rng(seed).normal(0.0, 0.01 * SPACING, lattice.shape)
+    return lattice, lattice + noise * inner[:, None], inner
+
+
+def shift(positions, inner, speed):
+    neighbours = find_neighbours(positions, RADIUS)
+    return shifting(
+        positions,
+        speed,
+        inner,
+        np.zeros(len(positions), bool),
+        neighbours.offsets,
+        neighbours.indices,
+        SPACING,
+        RADIUS,
+        2.0,
+        DT,
+    )
+
+
+def speed_for(diffusion_number):
+    """The speed U at which D = A h U dt (A = 2) has D / h^2 = ``diffusion_number``."""
+    return diffusion_number * H / (2.0 * DT)
+
+
+def test_shift_grows_with_speed_up_to_the_diffusion_cap():
+    _, positions, inner = perturbed_lattice()
+    slow = np.abs(shift(positions, inner, speed_for(0.1))[inner]).max()
+    twice = np.abs(shift(positions, inner, speed_for(0.2))[inner]).max()
+    capped = np.abs(shift(positions, inner, speed_for(SHIFTING_DIFFUSION))[inner]).max()
+    fast = np.abs(shift(positions, inner, speed_for(4.0))[inner]).max()
+    assert twice == pytest.approx(2.0 * slow, rel=1e-12)
+    assert fast == pytest.approx(capped, rel=1e-12)
+
+
+def test_shifting_at_a_splash_speed_does_not_alternate():
+    """One particle at the speed of a splash sets U for all: uncapped, D / h^2 = 1 grew a
+    step-to-step alternation by 5 % a step; capped, the disorder decays."""
+    lattice, positions, inner = perturbed_lattice()
+    start = np.abs(positions - lattice)[inner].max()
+    previous = None
+    for _ in range(60):
+        step = shift(positions, inner, speed_for(1.0))
+        if previous is not None:
+            assert np.sum(step[inner] * previous[inner]) >= 0.0
+        previous = step
+        positions = positions + step
+    drift = positions - lattice
+    drift -= drift[inner].mean(axis=0)
+    assert np.abs(drift[inner]).max() < 0.5 * start
