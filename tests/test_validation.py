@@ -111,6 +111,23 @@ def test_air_pocket_container_matches_its_case_and_the_seed():
     low, high = frequency_bounds(c, 1000.0, case.atmospheric_pressure, 1.4)
     assert low == pytest.approx(5.668, rel=1e-2) and high == pytest.approx(6.507, rel=1e-2)
     assert c.right_length == pytest.approx(c.channel_height)  # One cross-section: Eq. (25)'s mass is the moved mass
+    assert sorted(set(line[:, 0]))[1] == pytest.approx(c.left_length)  # The partition's left face
+
+
+def test_potential_flow_mass_converges_and_exceeds_the_cross_section_bound():
+    """The potential-flow mass of the air-pocket container: cells of 10 and 5 mm agree to 0.5 %, and
+    the mass is at least the Cauchy-Schwarz bound of Eq. (25)'s lower-bound mass (every cross-section
+    of the channel and of the tube above its roof carries the pocket's flux), but not by twice."""
+    from pycpm.validation.air_pocket import Container, potential_mass
+
+    c = Container()
+    coarse, fine = potential_mass(c, 1000.0, 0.01), potential_mass(c, 1000.0, 0.005)
+    assert fine == pytest.approx(coarse, rel=5e-3)
+    cross_sections = 1000.0 * (c.channel_length * c.right_length**2 / c.channel_height)
+    cross_sections += 1000.0 * c.right_length * (c.depth - c.channel_height)
+    assert cross_sections < fine < 2 * cross_sections
+    longer = potential_mass(Container(channel_length=0.56), 1000.0, 0.01)  # The channel's own mass doubled
+    assert longer - coarse == pytest.approx(1000.0 * 0.28 * c.right_length**2 / c.channel_height, rel=1e-2)
 
 
 def test_fitted_period_of_a_damped_noisy_sinusoid():

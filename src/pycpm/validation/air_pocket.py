@@ -8,7 +8,9 @@ almost stagnant water in the right tank's bottom corner (here the right tank bel
 channel roof, L_R x channel height). ``dominant_frequency`` finds the one peak of a probe
 signal's spectrum. The run reports the peak air pressure and its time, the lowest air
 pressure (the below-atmospheric phase) and the dominant frequency of P_A1 after the impact,
-checked against the Eq. (25) bounds.
+checked against the Eq. (25) bounds. ``potential_mass`` gives M_w of the water at rest in
+potential flow, with what the channel's mouth draws from the left tank, which the bounds leave
+out: 56.3 kg/m, 11 % over the upper bound's 50.6 kg/m, so Eq. (25) gives 5.41 Hz for this geometry.
 
 Not in CI: the coarse run takes 1.5 minutes here and its ringing (5.10 Hz at L0 = 0.01 m, 5.16 Hz
 at 0.005 m, 10 % under the lower bound) is not yet within the bounds (docs/theory.md, known
@@ -20,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
 
 from pycpm.io.probe_file import read_probes
 from pycpm.case import load_case
@@ -39,6 +43,7 @@ class Container:
     """The dimensions of the ``air-pocket`` case (see its file) that Eq. (25) needs [m]."""
 
     depth: float = 0.18  # Initial water depth in both tanks
+    left_length: float = 1.0
     channel_length: float = 0.28
     channel_height: float = 0.11
     right_length: float = 0.11  # L_R
@@ -60,6 +65,51 @@ def frequency_bounds(container: Container, rho: float, pressure: float, gamma: f
     lower_mass = upper_mass - rho * container.right_length * container.channel_height
     lowest = pocket_frequency(upper_mass, container, pressure, gamma)
     return lowest, pocket_frequency(lower_mass, container, pressure, gamma)
+
+
+def potential_mass(container: Container, rho: float, cell: float) -> float:
+    """The effective water mass M_w of Eq. (24) of the container's water at rest in potential flow [kg/m].
+
+    The kinetic energy of the flow that the pocket's surface drives at unit speed, with the
+    left tank's free surface at phi = 0 and every wall impermeable, is M_w / 2 = rho/2 times
+    the integral of phi over the pocket's surface. Solved by finite volumes on square cells of
+    side ``cell`` (a divisor of every dimension). It is the mass Eq. (25) bounds, with the water
+    the channel's mouth draws from the left tank; by Cauchy-Schwarz on each cross-section it is
+    at least the lower-bound mass of ``frequency_bounds``.
+    """
+    c = container
+    nx = round((c.left_length + c.channel_length + c.right_length) / cell)
+    ny = round(c.depth / cell)
+    x = (np.arange(nx) + 0.5) * cell
+    y = (np.arange(ny) + 0.5) * cell
+    left, right = x < c.left_length, x > c.left_length + c.channel_length
+    water = left[:, None] | right[:, None] | (y < c.channel_height)[None, :]
+    index = np.full((nx, ny), -1)
+    index[water] = np.arange(np.count_nonzero(water))
+    rows, columns = [], []
+    for shift in ((1, 0), (0, 1)):  # Every face between two water cells, once
+        a = index[: nx - shift[0], : ny - shift[1]]
+        b = index[shift[0] :, shift[1] :]
+        both = (a >= 0) & (b >= 0)
+        rows.append(a[both])
+        columns.append(b[both])
+    i, j = np.concatenate(rows), np.concatenate(columns)
+    n = np.count_nonzero(water)
+    diagonal = np.bincount(i, minlength=n) + np.bincount(j, minlength=n) + 0.0
+    top = index[:, -1]
+    diagonal[top[left]] += 2.0  # phi = 0 on the free surface, half a cell above the centre
+    laplacian = scipy.sparse.coo_matrix(
+        (
+            np.concatenate([-np.ones(len(i)), -np.ones(len(i)), diagonal]),
+            (np.concatenate([i, j, np.arange(n)]), np.concatenate([j, i, np.arange(n)])),
+        ),
+        shape=(n, n),
+    ).tocsc()
+    flux = np.zeros(n)
+    flux[top[right]] = cell  # d phi / dn = 1 out through the pocket's surface
+    phi = scipy.sparse.linalg.spsolve(laplacian, flux)
+    surface = phi[top[right]] + 0.5 * cell  # phi on the faces
+    return float(rho * surface.sum() * cell)
 
 
 def dominant_frequency(time_s: np.ndarray, signal: np.ndarray, above: float = 0.0) -> float:
@@ -84,7 +134,11 @@ def dominant_frequency(time_s: np.ndarray, signal: np.ndarray, above: float = 0.
 def run(resolution: str, out: Path) -> Validation:
     case = load_case("air-pocket", RESOLUTIONS[resolution]).case
     air = case.fluids["air"]
-    low, high = frequency_bounds(Container(), case.fluids["water"].density, case.atmospheric_pressure, air.gamma)
+    rho = case.fluids["water"].density
+    low, high = frequency_bounds(Container(), rho, case.atmospheric_pressure, air.gamma)
+    potential = pocket_frequency(
+        potential_mass(Container(), rho, 0.0025), Container(), case.atmospheric_pressure, air.gamma
+    )
     started = time.perf_counter()
     summary = Simulation(case, out).run(progress=False)
     probes = read_probes(out)
@@ -120,6 +174,7 @@ def run(resolution: str, out: Path) -> Validation:
         f"peak air pressure {pocket[peak]:.0f} Pa over p_atm at t = {t[peak]:.3f} s; first impact at "
         f"t = {t[first]:.3f} s; lowest {pocket.min():.0f} Pa at t = {t[int(np.argmin(pocket))]:.3f} s; "
         f"dominant frequency over {RINGING} s after the first impact {frequency:.3f} Hz (above "
-        f"{3 * excitation:.2f} Hz); Eq. (25) bounds {low:.3f}-{high:.3f} Hz",
+        f"{3 * excitation:.2f} Hz); Eq. (25) bounds {low:.3f}-{high:.3f} Hz; Eq. (25) with the potential-flow "
+        f"mass of the container at rest (potential_mass) {potential:.3f} Hz",
     ]
     return Validation("air-pocket", resolution, checks, path, time.perf_counter() - started, notes)
