@@ -96,3 +96,14 @@ def test_particle_in_spray_is_on_the_free_surface():
     neighbours = find_neighbours(positions, influence_radius(SPACING))
     surface = detect_free_surface(positions, neighbours, kind, np.zeros_like(positions), SPACING)
     assert surface[0]
+
+
+def test_particle_among_surface_particles_only_is_on_the_free_surface():
+    """The cluster of a breaking crest in the sea-wall run that threw a particle out at 7 m/s: six
+    neighbours (half a lattice's), every one of them on the free surface."""
+    offsets = np.array([[-0.65, -1.18], [-0.95, 1.13], [-0.19, -0.55], [0.8, 0.28], [0.21, 1.2], [1.93, 0.32]])
+    positions = np.vstack([[0.0, 0.0], offsets]) * SPACING
+    kind = np.full(len(positions), Kind.FLUID, dtype=np.int8)
+    neighbours = find_neighbours(positions, influence_radius(SPACING))
+    surface = detect_free_surface(positions, neighbours, kind, np.zeros_like(positions), SPACING)
+    assert surface.all()

@@ -22,7 +22,11 @@ half as many neighbours of any kind as a particle of a square lattice has (6 of 
 every ball of radius L0 may still touch one, and such a particle took a second-order fit
 through exactly its five neighbours, whose gradient coefficients reached 17 / L0: in the
 air-pocket run one was thrown from the left wall's run-up at 13 m/s in one step. No
-interior particle of that run had fewer than 7.
+interior particle of that run had fewer than 7. Last, a particle none of whose fluid
+neighbours is interior is on the free surface too: in the sea-wall run a particle of a
+breaking crest had six neighbours, all on the surface; as an unknown among p_atm values
+with two neighbours closing at 1.5 m/s 0.6 L0 away it took 26 kPa and was thrown out at
+7 m/s in one step.
 """
 
 from itertools import product
@@ -30,6 +34,7 @@ from itertools import product
 import numpy as np
 
 from pycpm.neighbors import NeighbourList
+from pycpm.particles import Kind
 from pycpm.physics import _free_surface_kernels as kernels
 
 #: Radius of the void ball and distance of its centre, in units of L0.
@@ -52,7 +57,7 @@ def detect_free_surface(
 ) -> np.ndarray:
     """Flag (per particle) the fluid particles on a free surface; solid particles are never flagged."""
     dim = positions.shape[1]
-    return kernels.surface_flags(
+    flags = kernels.surface_flags(
         np.ascontiguousarray(positions, dtype=np.float64),
         neighbours.offsets,
         neighbours.indices,
@@ -64,6 +69,8 @@ def detect_free_surface(
         dim + 1,
         lattice_neighbours(dim, neighbours.influence_radius / particle_spacing) // 2,
     )
+    interior = (kind == Kind.FLUID) & ~flags
+    return flags | (interior & (neighbours.count_flagged(interior) == 0))
 
 
 def lattice_neighbours(dim: int, radius: float) -> int:
