@@ -29,6 +29,7 @@ with two neighbours closing at 1.5 m/s 0.6 L0 away it took 26 kPa and was thrown
 7 m/s in one step.
 """
 
+from functools import cache
 from itertools import product
 
 import numpy as np
@@ -73,6 +74,7 @@ def detect_free_surface(
     return flags | (interior & (neighbours.count_flagged(interior) == 0))
 
 
+@cache
 def lattice_neighbours(dim: int, radius: float) -> int:
     """Neighbours within ``radius`` (in units of the spacing) of a node of a square (cubic) lattice."""
     reach = int(np.floor(radius))
