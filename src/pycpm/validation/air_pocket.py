@@ -134,10 +134,10 @@ def dominant_frequency(time_s: np.ndarray, signal: np.ndarray, above: float = 0.
 def run(resolution: str, out: Path) -> Validation:
     case = load_case("air-pocket", RESOLUTIONS[resolution]).case
     air = case.fluids["air"]
-    rho = case.fluids["water"].density
-    low, high = frequency_bounds(Container(), rho, case.atmospheric_pressure, air.gamma)
+    rho, container = case.fluids["water"].density, Container()
+    low, high = frequency_bounds(container, rho, case.atmospheric_pressure, air.gamma)
     potential = pocket_frequency(
-        potential_mass(Container(), rho, 0.0025), Container(), case.atmospheric_pressure, air.gamma
+        potential_mass(container, rho, 0.0025), container, case.atmospheric_pressure, air.gamma
     )
     started = time.perf_counter()
     summary = Simulation(case, out).run(progress=False)
