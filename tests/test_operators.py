@@ -18,6 +18,7 @@ from pycpm.operators import (
     two_phase_laplacian,
     vector_laplacian,
 )
+from pycpm.operators.taylor import SECOND_ORDER_MARGIN
 from pycpm.particles import Kind
 
 SPACING = 0.01
@@ -34,6 +35,10 @@ def _quadratic(dim, seed=3):
         return c + x @ b + 0.5 * np.einsum("ni,ij,nj->n", x, a, x)
 
     return field, (lambda x: b + x @ a), np.trace(a)
+
+
+def _neighbour_counts(points, spacing):
+    return find_neighbours(points, influence_radius(spacing)).counts()
 
 
 def _relative_errors(points, spacing, dim):
@@ -61,7 +66,10 @@ def test_quadratics_exact_on_perturbed_lattice(dim, seed, lattice):
     corner = np.sum((nodes == 0) | (nodes == cells), axis=1) == dim
     corner |= np.all(np.minimum(nodes, cells - nodes) <= 1, axis=1)
     second_order = order == 2
-    assert second_order[~corner].all()
+    # A second-order fit needs SECOND_ORDER_MARGIN neighbours beyond its terms.
+    enough = _neighbour_counts(points, SPACING) >= dim + dim * (dim + 1) // 2 + SECOND_ORDER_MARGIN
+    assert second_order[~corner & enough].all() and not second_order[~enough].any()
+    assert enough[np.all(np.minimum(nodes, cells - nodes) >= 1, axis=1)].all()  # Only edges have fewer
     assert gradient_error[second_order & ~corner].max() < 1e-8
     assert laplacian_error[second_order & ~corner].max() < 1e-8
     assert gradient_error[second_order].max() < 1e-6
@@ -192,6 +200,26 @@ def test_nearly_colinear_neighbours_give_the_gradient_along_their_line():
     # acceleration is of the order of the difference over the distance, 1.3e5 Pa/m.
     grad = gradient(coefficients, neighbours, np.array([0.0, -1568.0, 0.0]))[0]
     assert np.linalg.norm(grad) < 2.0e5
+
+
+def test_too_few_neighbours_for_a_second_order_fit_fall_back_to_first_order():
+    # An interior crest particle of the full sea-wall run at t = 4.631 s and its six neighbours
+    # (offsets in L0). Its second-order fit, six equations for five terms, took a divergence of
+    # the velocity that set it at 16.7 kPa among neighbours at 0 and 1.1 kPa and threw it out at
+    # 15.5 m/s: its x-gradient coefficients summed to 11.3 / L0 in magnitude (a lattice: 1 / L0).
+    spacing = 0.005
+    offsets = np.array([[-1.62, 0.52], [-2.08, 0.05], [0.57, -1.67], [0.05, -0.6], [0.25, 0.59], [1.64, 1.16]])
+    points = np.vstack([[0.0, 0.0], offsets]) * spacing
+    neighbours = find_neighbours(points, influence_radius(spacing))
+    fits = np.array([2, 0, 0, 0, 0, 0, 0], np.int8)
+    coefficients = taylor_coefficients(points, neighbours, spacing, max_order=fits, positive=True)
+    assert neighbours.counts()[0] == 6 and coefficients.fit_order[0] == 1
+    row = slice(neighbours.offsets[0], neighbours.offsets[1])
+    assert np.all(coefficients.laplacian[row] > 0.0)  # The positive first-order Laplacian
+    grad = gradient(coefficients, neighbours, points @ np.array([3.0, -2.0]))[0]
+    np.testing.assert_allclose(grad, [3.0, -2.0], rtol=1e-10)  # Exact for linear fields
+    amplification = np.abs(coefficients.gradient[row]).sum(axis=0) * spacing
+    assert amplification.max() < 1.5  # 1.19 and 1.39
 
 
 def test_two_rows_of_neighbours_fall_back_to_first_order():

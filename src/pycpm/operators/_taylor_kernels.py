@@ -30,6 +30,14 @@ NEGATIVE_WEIGHT = 1e-9
 # 0.75 degrees off a line, was thrown out at 8 m/s in one step. Such a gradient is
 # projected on the directions that pass (see taylor.py).
 GRADIENT_EIGENVALUE = 1e-2
+# Fewest neighbours, beyond the number of Taylor terms, for a second-order fit. With
+# fewer the fit nearly interpolates: one interior crest particle of the sea-wall run
+# with six neighbours (five of them surface particles, one closing to 0.6 L0) took a
+# divergence of its velocity that set it at 16.7 kPa among neighbours below 2 kPa and
+# threw it out at 15.5 m/s. Such a particle takes the first-order fit and the positive
+# Laplacian (see taylor.py). In that run's step 17 of 49,948 interior particles had
+# fewer than 5 + 3; a particle on the flat surface of a square lattice has 8 (2D).
+SECOND_ORDER_MARGIN = 3
 
 
 @numba.njit(cache=True, inline="always")
@@ -270,9 +278,11 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
                 continue
             # Moment matrix M_i = sum_j w_j^2 P_j P_j^T (scaled by L0 for conditioning).
             moment[:, :] = 0.0
+            used = 0
             for p in range(offsets[i], offsets[i + 1]):
                 if masked and not include[p]:
                     continue
+                used += 1
                 j = indices[p]
                 r2 = 0.0
                 for a in range(dim):
@@ -288,7 +298,8 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
                 for b in range(a + 1, terms):
                     moment[a, b] = moment[b, a]
             capped = limited and max_order[i] == 1
-            valid = _cholesky_equilibrated(moment, scale, factor, dim if capped else terms)
+            second = not capped and used >= terms + SECOND_ORDER_MARGIN
+            valid = _cholesky_equilibrated(moment, scale, factor, terms if second else dim)
             projected = False
             if valid < dim or not _gradient_resolved(moment, dim):
                 kept = _projected_gradient(moment, dim, solution)

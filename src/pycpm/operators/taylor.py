@@ -20,8 +20,11 @@ support that Taylor term. Then
   for |r - r_i|^2 only but with a maximum principle: a PPE row with negative
   weights can have a diagonal near zero, and one such row in a dam-break splash
   (weights -1.55 to 1.43 / L0^2, diagonal 7e-4 / L0^2) took 399 kPa among
-  neighbours at 0 to 59 kPa. A fit capped at order 1 (``max_order``) has no
-  Laplacian;
+  neighbours at 0 to 59 kPa. Likewise a particle with fewer than
+  ``SECOND_ORDER_MARGIN`` (3) neighbours beyond the Taylor terms (8 in 2D, 12 in
+  3D), whose second-order fit nearly interpolates them (a crest particle of the
+  sea-wall run with six took 16.7 kPa among neighbours below 2 kPa). A fit capped
+  at order 1 (``max_order``) has no Laplacian;
 - a gradient the neighbours resolve poorly (an eigenvalue of the gradient block
   of the moment matrix below ``GRADIENT_EIGENVALUE`` = 1e-2 of the largest:
   neighbours on one line, or two of them within 11.4 degrees of one, as at a
@@ -47,6 +50,7 @@ from pycpm.operators.weights import influence_radius
 _CHUNK = 256
 
 MIN_PIVOT = kernels.MIN_PIVOT
+SECOND_ORDER_MARGIN = kernels.SECOND_ORDER_MARGIN
 
 _NO_DENSITY = np.empty(0)
 _ALL_PAIRS = np.empty(0, dtype=np.bool_)  # An empty mask: every pair
