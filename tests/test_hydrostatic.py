@@ -1,6 +1,7 @@
 """The resting tank, the first integration test (design.md §6): exact after one step, still for many."""
 
 import numpy as np
+import pytest
 
 from pycpm.case import load_case
 from pycpm.case.builder import build_particles
@@ -10,8 +11,8 @@ from pycpm.physics.time_step import TimeStepper
 RHO_G = 1000.0 * 9.81
 
 
-def _tank(spacing=0.01):
-    case = load_case("hydrostatic", [f"particle_spacing={spacing}"]).case
+def _tank(spacing=0.01, integration="euler"):
+    case = load_case("hydrostatic", [f"particle_spacing={spacing}", f"numerics.time_integration={integration}"]).case
     return case, TimeStepper(case, build_particles(case), "superlu")
 
 
@@ -30,8 +31,9 @@ def test_first_step_gives_exact_hydrostatic_pressure():
     assert stepper.diagnostics.surface.sum() == 39  # Exactly the top layer
 
 
-def test_tank_stays_still():
-    case, stepper = _tank()
+@pytest.mark.parametrize("integration", ["euler", "verlet"])
+def test_tank_stays_still(integration):
+    case, stepper = _tank(integration=integration)
     rng = np.random.default_rng(0)
     fluid = stepper.particles.kind == Kind.FLUID
     stepper.particles.velocity[fluid] += rng.normal(scale=1e-6, size=(fluid.sum(), 2))

@@ -118,6 +118,11 @@ class Output(_Strict):
 
 class Numerics(_Strict):
     linear_solver: str = Field("auto", description="PPE solver: auto, pardiso, superlu, amg, gmres")
+    time_integration: Literal["euler", "verlet"] = Field(
+        "euler",
+        description="Positions of the step: the seed's r* = r + dt v* and r = r^n + dt v (euler), or the half "
+        "drifts r* = r + dt v^n / 2 and r = r* + dt v / 2 (verlet: no damping of waves, second order)",
+    )
     pressure_source: Literal["split", "mixed", "density"] = Field(
         "split",
         description="PPE source: div(v*) for the velocity and the density error for the positions only (split), "

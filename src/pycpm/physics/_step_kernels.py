@@ -16,8 +16,9 @@ SHIFTING_DIFFUSION = 0.25
 
 
 @numba.njit(cache=True, parallel=True)
-def predict(positions, velocities, is_fluid, viscosity, viscous, gravity, dt):
-    """Eqs. (3)-(4) for the fluid: v* = v + dt (nu lap v + g), r* = r + dt v*; wall and dummy particles keep theirs.
+def predict(positions, velocities, is_fluid, viscosity, viscous, gravity, dt, verlet):
+    """Eqs. (3)-(4) for the fluid: v* = v + dt (nu lap v + g) and r* = r + dt v*, or with ``verlet``
+    the half drift r* = r + dt v / 2; wall and dummy particles keep theirs.
 
     Returns (r*, v*) as new arrays; ``viscosity`` is each particle's kinematic viscosity nu.
     """
@@ -29,8 +30,11 @@ def predict(positions, velocities, is_fluid, viscosity, viscous, gravity, dt):
             v = velocities[i, a]
             x = positions[i, a]
             if is_fluid[i]:
+                if verlet:
+                    x += 0.5 * dt * v
                 v += dt * (viscosity[i] * viscous[i, a] + gravity[a])
-                x += dt * v
+                if not verlet:
+                    x += dt * v
             predicted_velocity[i, a] = v
             predicted[i, a] = x
     return predicted, predicted_velocity
@@ -47,12 +51,18 @@ def add_scaled(target, is_fluid, factor, values):
 
 
 @numba.njit(cache=True, parallel=True)
-def advance(positions, start, predicted, velocities, is_fluid, dt):
-    """Eq. (12) into ``positions``: r = r^n + dt v for the fluid; wall and dummy particles at their r*."""
+def advance(positions, start, predicted, velocities, is_fluid, dt, verlet):
+    """Eq. (12) into ``positions``: r = r^n + dt v for the fluid, or with ``verlet`` the second half
+    drift r = r* + dt v / 2; wall and dummy particles at their r*."""
     n, dim = positions.shape
     for i in numba.prange(n):
         for a in range(dim):
-            positions[i, a] = start[i, a] + dt * velocities[i, a] if is_fluid[i] else predicted[i, a]
+            if not is_fluid[i]:
+                positions[i, a] = predicted[i, a]
+            elif verlet:
+                positions[i, a] = predicted[i, a] + 0.5 * dt * velocities[i, a]
+            else:
+                positions[i, a] = start[i, a] + dt * velocities[i, a]
 
 
 @numba.njit(cache=True, parallel=True)

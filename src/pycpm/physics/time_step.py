@@ -26,6 +26,17 @@ split, it runs cleanly (see docs/theory.md).
 Pair densities in Eqs. (18)-(19) are the particles' reference densities: in water
 the 2/(rho_i + rho_j) weight is then 1/rho0 exactly, free of the noise of rho*.
 
+Time integration. The seed's positions (``time_integration = "euler"``), r* = r + dt v*
+and r = r^n + dt v^{n+1}, evaluate the pressure that restores a wave at the surface
+the step is heading for: for an oscillation of frequency omega this is the map
+v' = v - dt omega^2 (x + dt v), x' = x + dt v', whose determinant is 1 - omega^2 dt^2,
+an amplitude decay of omega^2 dt / 2 per unit time (9 % a period for a 1 s wave at
+dt = 5 ms; the piston waves of the wave flume lost 29 % of their height over 3 m).
+``verlet`` drifts half a step on each side of the pressure, r* = r + dt v^n / 2 and
+r = r* + dt v^{n+1} / 2 (moving walls at t + dt/2 for the step's geometry): the map is
+then symplectic (determinant 1) and second order; the waves keep their height. It
+damps no particle noise either (see docs/theory.md).
+
 The viscous term of step k uses the coefficients of step k-1's r*, which differ
 from those at r^k only by the pressure correction dt^2 grad(p)/rho of one step.
 
@@ -178,15 +189,18 @@ class TimeStepper:
         viscous = vector_laplacian(self.viscous_operators[1], self.viscous_operators[0], p.velocity)
         nu = self._kinematic_viscosity[p.fluid]
         start = p.position.copy()
-        predicted, predicted_velocity = kernels.predict(start, p.velocity, fluid, nu, viscous, self.gravity, dt)
-        # Moving walls at t + dt with their velocity there; their dummies' hydrostatics and
-        # the wall rows use the effective gravity g - a_wall (design.md §2).
+        verlet = self.numerics.time_integration == "verlet"
+        predicted, predicted_velocity = kernels.predict(start, p.velocity, fluid, nu, viscous, self.gravity, dt, verlet)
+        # Moving walls where the step's geometry is (t + dt, or t + dt/2 with verlet) with their
+        # velocity at t + dt; their dummies' hydrostatics and the wall rows use the effective
+        # gravity g - a_wall (design.md §2).
         walls = self.walls.state(p, self.time + dt)
         if walls is not None:
-            predicted[walls.rows] = walls.position
+            geometry = self.walls.state(p, self.time + 0.5 * dt) if verlet else walls
+            predicted[walls.rows] = geometry.position
             predicted_velocity[walls.rows] = walls.velocity
             effective_gravity[walls.rows] -= walls.acceleration
-            p.normal[walls.rows] = walls.normal
+            p.normal[walls.rows] = geometry.normal
 
         # 2. Neighbours, free surface and wet walls at r*.
         neighbours = find_neighbours(predicted, self.radius)
@@ -281,7 +295,10 @@ class TimeStepper:
                 self.numerics.collision_restitution,
             )
         p.velocity[:] = velocity
-        kernels.advance(p.position, start, predicted, velocity, fluid, dt)
+        kernels.advance(p.position, start, predicted, velocity, fluid, dt, verlet)
+        if walls is not None and verlet:
+            p.position[walls.rows] = walls.position
+            p.normal[walls.rows] = walls.normal
         if density_source is not None:
             potential = np.zeros(len(p))
             potential[rows] = solution[:, 1]

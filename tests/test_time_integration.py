@@ -1,0 +1,59 @@
+"""Time integration (numerics.time_integration): the seed's positions damp a standing wave at
+omega^2 dt / 2 per unit time, the half drifts (verlet) do not."""
+
+import numpy as np
+import pytest
+
+from pycpm.case import validate_case
+from pycpm.case.builder import build_particles
+from pycpm.particles import Kind
+from pycpm.physics.time_step import TimeStepper
+
+LENGTH, DEPTH, SPACING, AMPLITUDE, DT = 0.4, 0.2, 0.02, 0.01, 0.005
+
+
+def kinetic_energy_peaks(integration):
+    """Peaks of the kinetic energy, one per half period, of the first sloshing mode of a tank
+    started from its linear potential-flow velocity (surface A cos(kx) sin(omega t))."""
+    case = validate_case(
+        {
+            "name": "standing-wave",
+            "dimensions": 2,
+            "particle_spacing": SPACING,
+            "end_time": 2.0,
+            "gravity": [0.0, -9.81],
+            "regions": [{"fluid": "water", "box": [[0.0, 0.0], [LENGTH, DEPTH]]}],
+            "walls": [{"name": "tank", "box": [[0.0, 0.0], [LENGTH, 2 * DEPTH]], "open": ["top"]}],
+            "fluids": {"water": {"density": 1000.0, "viscosity": 1e-3}},
+            "numerics": {"time_integration": integration},
+        }
+    )
+    particles = build_particles(case)
+    k = np.pi / LENGTH
+    omega = np.sqrt(9.81 * k * np.tanh(k * DEPTH))
+    fluid = particles.kind == Kind.FLUID
+    x, z = particles.position[fluid].T
+    scale = AMPLITUDE * omega / np.sinh(k * DEPTH)
+    particles.velocity[fluid] = np.stack(
+        [-scale * np.sin(k * x) * np.cosh(k * z), scale * np.cos(k * x) * np.sinh(k * z)], 1
+    )
+    stepper = TimeStepper(case, particles, "superlu")
+    half_period = int(round(np.pi / omega / DT))
+    energy = []
+    for _ in range(5 * half_period):
+        stepper.step(DT)
+        energy.append(0.5 * np.sum(particles.velocity[particles.kind == Kind.FLUID] ** 2))
+    peaks = np.array(energy).reshape(5, half_period).max(axis=1)
+    return peaks / peaks[0], omega
+
+
+def test_seed_positions_damp_a_standing_wave_as_the_analysis_says():
+    # v' = v - dt omega^2 (x + dt v), x' = x + dt v': |det| = 1 - omega^2 dt^2, the energy
+    # decays as exp(-omega^2 dt t); measured 0.584 after two periods against 0.590.
+    peaks, omega = kinetic_energy_peaks("euler")
+    assert peaks[4] == pytest.approx(np.exp(-(omega**2) * DT * 4 * np.pi / omega), rel=0.05)
+
+
+def test_half_drifts_keep_a_standing_wave():
+    peaks, _ = kinetic_energy_peaks("verlet")
+    assert peaks.min() > 0.95  # Measured 0.981 after two periods
