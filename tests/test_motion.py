@@ -39,6 +39,20 @@ def test_translation():
     assert not rest.velocity.any() and not rest.acceleration.any()
 
 
+def test_ramped_translation_starts_smoothly():
+    ramp = 1.5
+    motion = WallMotion(Translation(type="translation", axis="x", amplitude=0.05, omega=4.0, start=0.5, ramp=ramp), 2)
+    points = RNG.uniform(0, 1, (5, 2))
+    for t in (0.6, 1.2, 1.9):  # Inside the ramp: the derivatives are those of the ramped position
+        state = motion.kinematics(points, t)
+        r = 0.5 * (1.0 - np.cos(np.pi * (t - 0.5) / ramp))
+        np.testing.assert_allclose(state.position[:, 0], points[:, 0] + r * 0.05 * np.sin(4.0 * (t - 0.5)))
+        _check_derivatives(motion, points, t)
+    assert np.abs(motion.kinematics(points, 0.5 + 1e-9).acceleration).max() < 1e-6  # No jump at the start
+    after = motion.kinematics(points, 2.5)  # Full amplitude after the ramp
+    np.testing.assert_allclose(after.position[:, 0], points[:, 0] + 0.05 * np.sin(4.0 * 2.0))
+
+
 def test_rotation_2d_keeps_distances_to_the_pivot():
     motion = WallMotion(Rotation(type="rotation", pivot=[0.3, 0.1], amplitude=10.0, omega=2.0, stop=3.0), 2)
     points = RNG.uniform(0, 1, (20, 2))

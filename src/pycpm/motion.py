@@ -49,6 +49,16 @@ def _sinusoid(amplitude, omega, phase, tau):
     return amplitude * s, amplitude * omega * c, -amplitude * omega**2 * s
 
 
+def _ramped(values, ramp, tau):
+    """(f r, (f r)', (f r)'') for f given with its derivatives and r = (1 - cos(pi tau / ramp)) / 2 up to ramp."""
+    if tau >= ramp:
+        return values
+    k = np.pi / ramp
+    r, dr, ddr = 0.5 * (1.0 - np.cos(k * tau)), 0.5 * k * np.sin(k * tau), 0.5 * k * k * np.cos(k * tau)
+    f, df, ddf = values
+    return f * r, df * r + f * dr, ddf * r + 2.0 * df * dr + f * ddr
+
+
 def _rotation_2d(angle, rate, acceleration):
     """R, dR/dt, d2R/dt2 of a plane rotation by ``angle`` (radians)."""
     c, s = np.cos(angle), np.sin(angle)
@@ -103,7 +113,7 @@ class WallMotion:
         shift = [np.zeros(dim), np.zeros(dim), np.zeros(dim)]
         m = self.motion
         if isinstance(m, Translation):
-            value, rate, acceleration = _sinusoid(m.amplitude, m.omega, m.phase, tau)
+            value, rate, acceleration = _ramped(_sinusoid(m.amplitude, m.omega, m.phase, tau), m.ramp, tau)
             for k, v in enumerate((value, rate, acceleration)):
                 shift[k][AXES[m.axis]] = v
         elif isinstance(m, Rotation) and dim == 2:

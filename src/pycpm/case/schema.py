@@ -70,6 +70,12 @@ class Translation(_Motion):
     amplitude: float = Field(description="[m]; x(t) = amplitude sin(omega (t - start) + phase)")
     omega: float = Field(ge=0.0, description="[rad/s]")
     phase: float = Field(0.0, description="[rad]")
+    ramp: float = Field(
+        0.0,
+        ge=0.0,
+        description="[s]; the amplitude rises as (1 - cos(pi (t - start) / ramp)) / 2 over this time, "
+        "so that the wall starts without a jump in acceleration (0: at once)",
+    )
 
 
 class Sinusoid(_Strict):

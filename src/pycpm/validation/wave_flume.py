@@ -4,8 +4,8 @@ Linear piston theory (Biesel 1951; Dean & Dalrymple, Water Wave Mechanics, §6.3
 H / S = 2 (cosh 2kh - 1) / (sinh 2kh + 2kh), S = 2A the stroke, k from
 omega^2 = g k tanh(kh). Measured at the gauge 3 m from the paddle over whole waves
 (between upward zero crossings of the elevation about its mean) inside a window that
-opens three periods after the wave front (travelling at the group velocity) reached
-the gauge and closes one period before the wave reflected at the far wall returns:
+opens one period after the wave the paddle made at the end of its ramp (travelling at
+the group velocity) reached the gauge and closes one period before the wave reflected at the far wall returns:
 the mean crest-to-trough height within 10 % of H, the period within 2 % of the paddle's.
 """
 
@@ -64,7 +64,7 @@ def run(resolution: str, out: Path) -> Validation:
         probes = read_probes(folder)
         t, elevation = probes["time"], probes["gauge_3m"]
         speed = group_velocity(omega)
-        opens = GAUGE / speed + 3 * period
+        opens = GAUGE / speed + case.motions["piston"].ramp + period
         closes = min(case.end_time, (2 * FAR_WALL - GAUGE) / speed - period)
         window = (t >= opens) & (t <= closes)
         heights, periods = whole_waves(t[window], elevation[window])
