@@ -145,8 +145,9 @@ def test_second_sigint_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
             os.kill(os.getpid(), signal.SIGINT)  # Stop after this step...
             os.kill(os.getpid(), signal.SIGINT)  # ...no: at once
 
+    before = signal.getsignal(signal.SIGINT)  # Python's default, or SIG_IGN in a background job
     summary = simulation.run(progress=False, on_step=interrupt_twice)
     assert summary.status == "interrupted" and "during a step" in summary.reason
     saved = load(tmp_path)  # The checkpoint before the interruption, whole
     assert saved._meta["steps"] < 15 and np.isfinite(saved.particles.position).all()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Handlers restored
+    assert signal.getsignal(signal.SIGINT) is before  # Handlers restored
