@@ -16,6 +16,7 @@ from pycpm.validation.sloshing import measured_period, theory_period
         "sloshing",
         "tank-acceleration",
         "tank-tilt",
+        "seawall",
         "air-water-hydrostatic",
         "u-tube-air",
         "hydrostatic-3d",
