@@ -11,7 +11,6 @@ import math
 import numba
 import numpy as np
 
-from pycpm._neighbour_kernels import squared_distance
 
 from pycpm.operators._weight_kernels import least_squares_weight
 
@@ -171,48 +170,30 @@ def _projected_gradient(moment, dim, solution):
 
 @numba.njit(cache=True, inline="always")
 def _pair_coefficients(
-    positions,
-    offsets,
-    indices,
-    include,
-    masked,
-    i,
-    size,
-    dim,
-    inverse_spacing,
-    weight_scale,
-    solution,
-    basis,
-    dx,
-    gradient,
-    laplacian,
+    offsets, include, masked, i, size, dim, inverse_spacing, solution, weighted_basis, gradient, laplacian
 ):
     """Gradient (and, for a full fit, Laplacian) coefficients of particle i's pairs from the rows of M^-1.
 
-    ``inverse_spacing`` is 1/L0 and ``weight_scale`` (L0/r_e)^2, the factors the pair loop multiplies by.
+    ``weighted_basis`` holds w_j^2 P_j of the included pairs in order (the moment pass's), and
+    ``inverse_spacing`` is 1/L0, the factor the basis, in units of L0, leaves out.
     """
-    terms = basis.shape[0]
+    terms = weighted_basis.shape[1]
+    q = 0
     for p in range(offsets[i], offsets[i + 1]):
         laplacian[p] = 0.0
         if masked and not include[p]:
             continue
-        j = indices[p]
-        r2 = 0.0
-        for a in range(dim):
-            dx[a] = (positions[j, a] - positions[i, a]) * inverse_spacing
-            r2 += dx[a] * dx[a]
-        w = least_squares_weight(r2, weight_scale)
-        _basis(dx, dim, basis)
         for a in range(dim):
             s = 0.0
             for b in range(size):
-                s += solution[a, b] * basis[b]
-            gradient[p, a] = w * w * s * inverse_spacing
+                s += solution[a, b] * weighted_basis[q, b]
+            gradient[p, a] = s * inverse_spacing
         if size == terms:
             s = 0.0
             for b in range(terms):
-                s += solution[dim, b] * basis[b]
-            laplacian[p] = w * w * s * (inverse_spacing * inverse_spacing)
+                s += solution[dim, b] * weighted_basis[q, b]
+            laplacian[p] = s * (inverse_spacing * inverse_spacing)
+        q += 1
 
 
 @numba.njit(cache=True, inline="always")
@@ -228,19 +209,23 @@ def _positive(laplacian, start, end):
 
 
 @numba.njit(cache=True, inline="always")
-def _positive_laplacian(positions, offsets, indices, include, masked, i, dim, radius, laplacian):
-    """C_ij = 2 d w_j^2 / sum_k w_k^2 r_k^2: positive weights, exact for |r - r_i|^2 (MPS-like)."""
+def _positive_laplacian(offsets, include, masked, i, dim, spacing, square_weights, distances, laplacian):
+    """C_ij = 2 d w_j^2 / sum_k w_k^2 r_k^2: positive weights, exact for |r - r_i|^2 (MPS-like).
+
+    ``square_weights`` and ``distances`` (r^2 in units of L0^2) are the included pairs' in order.
+    """
     total = 0.0
+    q = 0
     for p in range(offsets[i], offsets[i + 1]):
         if masked and not include[p]:
             continue
-        r2 = squared_distance(positions, i, indices[p])
-        w = least_squares_weight(r2, 1.0 / (radius * radius))
-        laplacian[p] = w * w
-        total += w * w * r2
+        laplacian[p] = square_weights[q]
+        total += square_weights[q] * distances[q]
+        q += 1
     if total > 0.0:
+        scale = 2.0 * dim / (total * spacing * spacing)
         for p in range(offsets[i], offsets[i + 1]):
-            laplacian[p] *= 2.0 * dim / total
+            laplacian[p] *= scale
 
 
 @numba.njit(cache=True, parallel=True)
@@ -265,6 +250,9 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
     n_chunks = (n + chunk - 1) // chunk
     inverse_spacing = 1.0 / spacing
     weight_scale = (spacing / radius) ** 2  # 1/r_e^2 in units of L0
+    most = 0  # Largest neighbour count: the size of the per-pair buffers
+    for i in range(n):
+        most = max(most, offsets[i + 1] - offsets[i])
     for t in numba.prange(n_chunks):
         moment = np.empty((terms, terms))
         factor = np.empty((terms, terms))
@@ -273,6 +261,10 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
         rhs = np.empty(terms)
         solution = np.empty((dim + 1, terms))
         dx = np.empty(dim)
+        # The moment pass's w_j^2 P_j, w_j^2 and r_j^2 of the included pairs, for the coefficient pass
+        weighted_basis = np.empty((most, terms))
+        square_weights = np.empty(most)
+        distances = np.empty(most)
         for i in range(t * chunk, min(n, (t + 1) * chunk)):
             if limited and max_order[i] == 0:
                 continue
@@ -282,7 +274,6 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
             for p in range(offsets[i], offsets[i + 1]):
                 if masked and not include[p]:
                     continue
-                used += 1
                 j = indices[p]
                 r2 = 0.0
                 for a in range(dim):
@@ -290,10 +281,14 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
                     r2 += dx[a] * dx[a]
                 w = least_squares_weight(r2, weight_scale)
                 _basis(dx, dim, basis)
+                square_weights[used] = w * w
+                distances[used] = r2
                 for a in range(terms):
                     wa = w * w * basis[a]
+                    weighted_basis[used, a] = wa
                     for b in range(a + 1):
                         moment[a, b] += wa * basis[b]
+                used += 1
             for a in range(terms):
                 for b in range(a + 1, terms):
                     moment[a, b] = moment[b, a]
@@ -316,19 +311,15 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
                 if not projected:
                     _fit_solutions(factor, scale, size, dim, rhs, solution)
                 _pair_coefficients(
-                    positions,
                     offsets,
-                    indices,
                     include,
                     masked,
                     i,
                     size,
                     dim,
                     inverse_spacing,
-                    weight_scale,
                     solution,
-                    basis,
-                    dx,
+                    weighted_basis,
                     gradient,
                     laplacian,
                 )
@@ -337,7 +328,7 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
                 size = dim  # A second-order Laplacian with negative weights: no maximum principle
             order[i] = 2 if size == terms else 1
             if size == dim and not capped and positive:
-                _positive_laplacian(positions, offsets, indices, include, masked, i, dim, radius, laplacian)
+                _positive_laplacian(offsets, include, masked, i, dim, spacing, square_weights, distances, laplacian)
     return gradient, laplacian, order
 
 
