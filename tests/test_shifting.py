@@ -66,3 +66,24 @@ def test_shifting_at_a_splash_speed_does_not_alternate():
     drift = positions - lattice
     drift -= drift[inner].mean(axis=0)
     assert np.abs(drift[inner]).max() < 0.5 * start
+
+
+def test_no_shift_on_or_next_to_the_free_surface():
+    """Lind's tangential correction with n = grad C / |grad C| leaves nothing: such particles stay put."""
+    _, positions, inner = perturbed_lattice(seed=3)
+    neighbours = find_neighbours(positions, RADIUS)
+    near_surface = positions[:, 1] > 20 * SPACING
+    moved = shifting(
+        positions,
+        1.0,
+        inner,
+        near_surface,
+        neighbours.offsets,
+        neighbours.indices,
+        SPACING,
+        RADIUS,
+        2.0,
+        DT,
+    )
+    assert np.all(moved[near_surface] == 0.0)
+    assert np.abs(moved[inner & ~near_surface]).max() > 1e-3 * SPACING

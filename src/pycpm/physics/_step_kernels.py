@@ -130,8 +130,10 @@ def shifting(positions, speed, is_fluid, near_surface, offsets, indices, spacing
     dr_i = -D grad C_i, C the particle concentration sum_j L0^d W(r_ij) with the
     Wendland C2 kernel of support r_e = 2h; wall and dummy particles count, so nothing
     is shifted into a wall. Water and air particles count alike, so a water-air interface
-    is shifted as the bulk is. At and next to the free surface only the tangential part
-    is kept (Lind's free-surface correction), with the outward normal -grad C/|grad C|.
+    is shifted as the bulk is. Particles on and next to the free surface (``near_surface``)
+    are not shifted: Lind's free-surface correction keeps the part of grad C tangential to
+    the surface, and with the normal n = grad C / |grad C| that part is zero (an earlier
+    version computed it, to round-off, 1e-17 L0).
     """
     n, dim = positions.shape
     shift = np.zeros((n, dim))
@@ -139,7 +141,7 @@ def shifting(positions, speed, is_fluid, near_surface, offsets, indices, spacing
     norm = 7.0 / (4.0 * math.pi * h * h) if dim == 2 else 21.0 / (16.0 * math.pi * h**3)
     volume = spacing**dim
     for i in numba.prange(n):
-        if not is_fluid[i]:
+        if not is_fluid[i] or near_surface[i]:
             continue
         gradient = np.zeros(dim)
         for p in range(offsets[i], offsets[i + 1]):
@@ -154,17 +156,6 @@ def shifting(positions, speed, is_fluid, near_surface, offsets, indices, spacing
         scale = -min(coefficient * h * speed * dt, SHIFTING_DIFFUSION * h * h)
         for a in range(dim):
             shift[i, a] = scale * gradient[a]
-        if near_surface[i]:
-            length = 0.0
-            for a in range(dim):
-                length += gradient[a] * gradient[a]
-            length = math.sqrt(length)
-            if length > 0.0:
-                normal_part = 0.0
-                for a in range(dim):
-                    normal_part += shift[i, a] * gradient[a] / length
-                for a in range(dim):
-                    shift[i, a] -= normal_part * gradient[a] / length
         # No particle moves more than a fifth of a spacing in one step.
         length = 0.0
         for a in range(dim):
