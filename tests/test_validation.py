@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pycpm.validation import VALIDATIONS, sloshing_3d, sloshing_modes_3d
+from pycpm.validation import VALIDATIONS, sloshing_3d, sloshing_modes_3d, sloshing_stability
 from pycpm.validation.dam_break import front_error, impact_peak
 from pycpm.validation.sloshing import measured_period, theory_period
 
@@ -155,3 +155,14 @@ def test_swirl_counts_turns_and_refuses_a_standing_wave():
     a, b = a + noise[0], a + noise[1]
     assert sloshing_3d.turns_in_one_direction(sloshing_3d.swirl_angle(a, b))[0] < 2.0  # 1.25: noise drifts
     assert sloshing_3d.roundness(a, b) < 0.1
+
+
+def test_velocity_noise_is_zero_for_a_uniform_flow_and_the_noise_for_a_random_one():
+    lattice = np.stack(np.meshgrid(np.arange(40), np.arange(20), indexing="ij"), -1).reshape(-1, 2) * 0.01
+    uniform = np.tile([0.3, -0.1], (len(lattice), 1))
+    assert np.abs(sloshing_stability.velocity_noise(lattice, uniform, 0.03)).max() < 1e-15
+    sigma = 0.02
+    noisy = uniform + np.random.default_rng(0).normal(0.0, sigma, uniform.shape)
+    rms = np.sqrt(np.mean(sloshing_stability.velocity_noise(lattice, noisy, 0.03) ** 2))
+    # Each of the two components loses a share 1/(n+1) of its variance to the mean over n + 1 particles.
+    assert 0.85 * np.sqrt(2) * sigma < rms < np.sqrt(2) * sigma
