@@ -20,13 +20,13 @@ def perturbed_lattice(seed=0, n=30):
     return lattice, lattice + noise * inner[:, None], inner
 
 
-def shift(positions, inner, speed):
+def shift(positions, inner, speed, near_surface=None):
     neighbours = find_neighbours(positions, RADIUS)
     return shifting(
         positions,
         speed,
         inner,
-        np.zeros(len(positions), bool),
+        np.zeros(len(positions), bool) if near_surface is None else near_surface,
         neighbours.offsets,
         neighbours.indices,
         SPACING,
@@ -71,19 +71,7 @@ def test_shifting_at_a_splash_speed_does_not_alternate():
 def test_no_shift_on_or_next_to_the_free_surface():
     """Lind's tangential correction with n = grad C / |grad C| leaves nothing: such particles stay put."""
     _, positions, inner = perturbed_lattice(seed=3)
-    neighbours = find_neighbours(positions, RADIUS)
     near_surface = positions[:, 1] > 20 * SPACING
-    moved = shifting(
-        positions,
-        1.0,
-        inner,
-        near_surface,
-        neighbours.offsets,
-        neighbours.indices,
-        SPACING,
-        RADIUS,
-        2.0,
-        DT,
-    )
+    moved = shift(positions, inner, 1.0, near_surface)
     assert np.all(moved[near_surface] == 0.0)
     assert np.abs(moved[inner & ~near_surface]).max() > 1e-3 * SPACING
