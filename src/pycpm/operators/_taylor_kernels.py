@@ -11,7 +11,6 @@ import math
 import numba
 import numpy as np
 
-
 from pycpm.operators._weight_kernels import least_squares_weight
 
 # Smallest pivot of the equilibrated moment matrix (unit diagonal) accepted for a

@@ -132,8 +132,7 @@ def shifting(positions, speed, is_fluid, near_surface, offsets, indices, spacing
     is shifted into a wall. Water and air particles count alike, so a water-air interface
     is shifted as the bulk is. Particles on and next to the free surface (``near_surface``)
     are not shifted: Lind's free-surface correction keeps the part of grad C tangential to
-    the surface, and with the normal n = grad C / |grad C| that part is zero (an earlier
-    version computed it, to round-off, 1e-17 L0).
+    the surface, and with the normal n = grad C / |grad C| that part is zero.
     """
     n, dim = positions.shape
     shift = np.zeros((n, dim))
