@@ -11,11 +11,12 @@ quarter turn, and asks the path of (a, b) over that run to be round (a and b mor
 45 degrees out of phase), not a diagonal standing wave. Reported besides: the peak
 pressures at P1 and P2 and their times, the particle count and the seconds per step.
 
-Not in CI. Measured at the coarse resolution (L0 = 0.02 m, 6 s, 3000 steps, 173 s wall):
-after a diagonal standing phase the phase turns 3.49 revolutions counter-clockwise from
-t = 1.95 to 5.70 s, but the path of (a, b) over them is elliptical (roundness 0.38, a and
-b about 42 degrees out of phase): the roundness check fails. The full run (10^5 particles,
-12,000 steps) is beyond this machine's session.
+Not in CI. Measured at the coarse resolution (L0 = 0.02 m, 6 s, 3000 steps, 201 s wall,
+2026-12-15): 1.63 revolutions counter-clockwise (t = 2.93 to 4.67 s), roundness 0.47: the
+revolution check fails (an earlier session's tree turned 3.49 revolutions, roundness 0.38).
+Demodulated at the forcing frequency period by period, b lags a by +33, -14, -37 and +5
+degrees, not the +-90 of a swirl: a diagonal standing wave with some ellipticity. The full
+run (10^5 particles, 12,000 steps) is beyond this machine's session.
 """
 
 import time
