@@ -21,9 +21,10 @@ RESOLUTIONS = {"coarse": ["particle_spacing=0.01"], "full": ["particle_spacing=0
 LENGTH, DEPTH, GRAVITY = 0.4, 0.2, 9.81
 
 
-def theory_period() -> float:
-    k = np.pi / LENGTH
-    return float(2 * np.pi / np.sqrt(GRAVITY * k * np.tanh(k * DEPTH)))
+def theory_period(length: float = LENGTH, depth: float = DEPTH) -> float:
+    """First-mode period of a tank of ``length`` filled to ``depth``: omega^2 = g k tanh(k h), k = pi / L."""
+    k = np.pi / length
+    return float(2 * np.pi / np.sqrt(GRAVITY * k * np.tanh(k * depth)))
 
 
 def measured_period(time_s, elevation):

@@ -29,19 +29,14 @@ from pycpm.particles import Kind
 from pycpm.simulation import Simulation
 from pycpm.validation.plotting import figure
 from pycpm.validation.report import Check, Validation
-from pycpm.validation.sloshing import measured_period
+from pycpm.validation.sloshing import measured_period, theory_period
 
 RESOLUTIONS = {"coarse": ["particle_spacing=0.02"], "full": ["particle_spacing=0.01"]}
-LENGTH, DEPTH, GRAVITY = 1.0, 0.3, 9.81
+LENGTH, DEPTH = 1.0, 0.3  # The case's tank and filling [m]
 BANDS = ((0.0, 0.1), (0.1, 0.3), (0.3, 0.7), (0.7, 0.9), (0.9, 1.0))
 EVERY = 0.25  # [s] between noise measurements
 REACH = 3.0  # [L0], the neighbourhood of the mean velocity
 ALLOWED = 0.1  # of the wave's speed
-
-
-def theory_period() -> float:
-    k = np.pi / LENGTH
-    return float(2 * np.pi / np.sqrt(GRAVITY * k * np.tanh(k * DEPTH)))
 
 
 def velocity_noise(positions: np.ndarray, velocities: np.ndarray, reach: float) -> np.ndarray:
@@ -64,7 +59,7 @@ def band_noise(positions: np.ndarray, velocities: np.ndarray, spacing: float) ->
 
 def run(resolution: str, out: Path) -> Validation:
     case = load_case("sloshing-long", RESOLUTIONS[resolution]).case
-    period = theory_period()
+    period = theory_period(LENGTH, DEPTH)
     started = time.perf_counter()
     samples, wave_speed, due = [], [0.0], [EVERY]
 

@@ -5,8 +5,9 @@ H / S = 2 (cosh 2kh - 1) / (sinh 2kh + 2kh), S = 2A the stroke, k from
 omega^2 = g k tanh(kh). Measured at the gauge 3 m from the paddle over whole waves
 (between upward zero crossings of the elevation about its mean) inside a window that
 opens one period after the wave the paddle made at the end of its ramp (travelling at
-the group velocity) reached the gauge and closes one period before the wave reflected at the far wall returns:
-the mean crest-to-trough height within 10 % of H, the period within 2 % of the paddle's.
+the group velocity) reached the gauge and closes one period before the wave reflected
+at the far wall returns: the mean crest-to-trough height within 10 % of H, the period
+within 2 % of the paddle's.
 """
 
 import time
