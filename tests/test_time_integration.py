@@ -12,9 +12,10 @@ from pycpm.physics.time_step import TimeStepper
 LENGTH, DEPTH, SPACING, AMPLITUDE, DT = 0.4, 0.2, 0.02, 0.01, 0.005
 
 
-def kinetic_energy_peaks(integration):
+def kinetic_energy_peaks(integration, surface_viscosity=0.0):
     """Peaks of the kinetic energy, one per half period, of the first sloshing mode of a tank
-    started from its linear potential-flow velocity (surface A cos(kx) sin(omega t))."""
+    started from its linear potential-flow velocity (surface A cos(kx) sin(omega t)). The
+    free-surface band viscosity is off unless asked for: these tests are of the integrators."""
     case = validate_case(
         {
             "name": "standing-wave",
@@ -25,7 +26,7 @@ def kinetic_energy_peaks(integration):
             "regions": [{"fluid": "water", "box": [[0.0, 0.0], [LENGTH, DEPTH]]}],
             "walls": [{"name": "tank", "box": [[0.0, 0.0], [LENGTH, 2 * DEPTH]], "open": ["top"]}],
             "fluids": {"water": {"density": 1000.0, "viscosity": 1e-3}},
-            "numerics": {"time_integration": integration},
+            "numerics": {"time_integration": integration, "surface_viscosity": surface_viscosity},
         }
     )
     particles = build_particles(case)
@@ -57,3 +58,15 @@ def test_seed_positions_damp_a_standing_wave_as_the_analysis_says():
 def test_half_drifts_keep_a_standing_wave():
     peaks, _ = kinetic_energy_peaks("verlet")
     assert peaks.min() > 0.95  # Measured 0.981 after two periods
+
+
+def test_the_band_viscosity_costs_a_fraction_of_the_same_viscosity_everywhere():
+    """The default band viscosity (nu = 0.1 L0 sqrt(g L0), 8.9e-4 m^2/s at L0 = 0.02 m) takes 3 %
+    of the wave's energy over two periods (measured 0.952 against 0.981 without); in all the
+    water it would take 1 - exp(-4 nu k^2 t) = 28 %."""
+    free, omega = kinetic_energy_peaks("verlet")
+    banded, _ = kinetic_energy_peaks("verlet", surface_viscosity=0.1)
+    nu = 0.1 * SPACING * np.sqrt(9.81 * SPACING)
+    everywhere = 1.0 - np.exp(-4.0 * nu * (np.pi / LENGTH) ** 2 * 4 * np.pi / omega)
+    loss = 1.0 - banded[4] / free[4]
+    assert 0.0 < loss < 0.2 * everywhere

@@ -150,6 +150,12 @@ class Numerics(_Strict):
         ge=0.0,
         description="Particle shifting coefficient A of D = A h |v| dt (Lind et al. 2012); 0 switches it off",
     )
+    surface_viscosity: float = Field(
+        0.1,
+        ge=0.0,
+        description="Coefficient beta of the pairwise viscosity nu = beta L0 sqrt(|g| L0) on and next to the free "
+        "surface, where shifting does not act (it damps particle-scale motion there); 0 switches it off",
+    )
     reorder_interval: int = Field(20, ge=1, description="Steps between reorderings of the particles by cell")
     max_unfitted_fraction: float = Field(
         0.4,

@@ -7,7 +7,15 @@
 3. Taylor coefficients at r* (Eqs. 14-17), dry wall particles left out;
 4. density at r* (Eqs. 6, 9) and the divergence of v*;
 5. PPE (Eq. 5 with the operator of Eq. 19), solved for the gauge pressure;
-6. corrector, Eqs. (11)-(12) with the gradient of Eq. (18), and the collision model.
+6. corrector, Eqs. (11)-(12) with the gradient of Eq. (18), the collision model and the
+   viscosity of the free-surface band.
+
+Free-surface band viscosity. Shifting and the density term leave the particles on and next to
+the free surface alone, and there a wave's curved pressure field pushes a particle displaced
+along the surface further (the step's Jacobian has real eigenvalues above 1 at the contact
+lines, growing as the wave's amplitude; docs/theory.md): a pairwise viscosity
+nu = beta L0 sqrt(|g| L0) over the pairs of one phase with a particle in that band damps it.
+The Taylor Laplacian cannot: near free edges it has eigenvalues of positive real part.
 
 PPE source. The seed's Eq. (5) has the density source (rho0 - rho*)/(rho0 dt^2);
 design.md §6 finding 5 showed it over-corrects short waves and blows up a resting
@@ -128,6 +136,10 @@ class TimeStepper:
         self.radius = influence_radius(self.spacing)
         self.gravity = np.asarray(case.gravity, dtype=float)
         self.numerics = case.numerics
+        # nu of the free-surface band's pairwise viscosity (see step), [m^2/s]
+        self.surface_viscosity = (
+            case.numerics.surface_viscosity * self.spacing * np.sqrt(np.linalg.norm(self.gravity) * self.spacing)
+        )
         self.solver = get_solver(solver_name or case.numerics.linear_solver)
         keep_blas_single_threaded()  # After the solver's imports have loaded SciPy's OpenBLAS
         fluids = list(case.fluids.values())
@@ -160,7 +172,7 @@ class TimeStepper:
         g = np.linalg.norm(self.gravity)
         if g > 0:
             bounds.append(cfl * np.sqrt(self.spacing / g))
-        nu = self._kinematic_viscosity.max()
+        nu = max(self._kinematic_viscosity.max(), self.surface_viscosity)
         if nu > 0:
             bounds.append(0.125 * self.spacing**2 / nu)
         if self.case.time_step.max is not None:
@@ -294,6 +306,20 @@ class TimeStepper:
                 neighbours.indices,
                 self.numerics.collision_distance * self.spacing,
                 self.numerics.collision_restitution,
+            )
+        if self.surface_viscosity > 0:
+            velocity += dt * kernels.surface_viscosity(
+                predicted,
+                velocity,
+                p.fluid,
+                p.kind,
+                p.normal,
+                near_surface,
+                neighbours.offsets,
+                neighbours.indices,
+                self.radius,
+                self.spacing,
+                self.surface_viscosity,
             )
         p.velocity[:] = velocity
         kernels.advance(p.position, start, predicted, velocity, fluid, dt, verlet)

@@ -10,11 +10,10 @@ of them to stay below a tenth of the wave's own speed, the largest fluid speed o
 first period; reported besides: when a band first passes it, and the period at the
 left-wall gauge over the first three periods against linear theory.
 
-Not in CI: it fails. Measured (2026-12-15): at L0 = 0.02 m (735 fluid particles, 19 s wall)
-the noise is 0.001-0.002 m/s against a wave speed of 0.053 m/s for 6 s, then rises at the
-walls past the limit within a second and spreads through the tank, to 0.08 m/s; at
-L0 = 0.01 m (2969, 40 s) it passes the limit at 7.5 s and reaches 0.030 m/s by 9.5 s
-(docs/theory.md, known limitations).
+Measured (2026-12-15): at L0 = 0.02 m (735 fluid particles, 22 s wall, in CI) the largest band
+RMS is 0.0024 m/s against a wave speed of 0.053 m/s, at L0 = 0.01 m (2969, 44 s) 0.0008 m/s.
+Without the free-surface band viscosity (``numerics.surface_viscosity = 0``) the noise rose
+at the walls past the limit at 6.0 s and 7.5 s (docs/theory.md).
 """
 
 import time
