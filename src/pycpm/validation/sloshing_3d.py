@@ -11,12 +11,13 @@ quarter turn, and asks the path of (a, b) over that run to be round (a and b mor
 45 degrees out of phase), not a diagonal standing wave. Reported besides: the peak
 pressures at P1 and P2 and their times, the particle count and the seconds per step.
 
-Not in CI. Measured at the coarse resolution (L0 = 0.02 m, 6 s, 3000 steps, 201 s wall,
-2026-12-15): 1.63 revolutions counter-clockwise (t = 2.93 to 4.67 s), roundness 0.47: the
-revolution check fails (an earlier session's tree turned 3.49 revolutions, roundness 0.38).
-Demodulated at the forcing frequency period by period, b lags a by +33, -14, -37 and +5
-degrees, not the +-90 of a swirl: a diagonal standing wave with some ellipticity. The full
-run (10^5 particles, 12,000 steps) is beyond this machine's session.
+Not in CI (its 187 s would take CI past a quarter of an hour). Measured at the coarse
+resolution (L0 = 0.02 m, 6 s, 3000 steps, 187 s wall, 2026-12-15): 3.64 revolutions
+counter-clockwise (t = 1.97 to 5.98 s), roundness 0.48: both checks pass (before the
+free-surface band viscosity the late noise broke the rotation off after 1.63). Demodulated
+at the forcing frequency period by period, b lags a by +89, +31, -12, -28 and -9 degrees:
+an ellipse whose axes turn, not a steady +-90 degree swirl. The full run (10^5 particles,
+12,000 steps) is beyond this machine's session.
 """
 
 import time
