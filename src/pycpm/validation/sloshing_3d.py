@@ -11,7 +11,7 @@ quarter turn, and asks the path of (a, b) over that run to be round (a and b mor
 45 degrees out of phase), not a diagonal standing wave. Reported besides: the peak
 pressures at P1 and P2 and their times, the particle count and the seconds per step.
 
-Not in CI (its 187 s would take CI past a quarter of an hour). Measured at the coarse
+Not in CI (its 187 s would bring CI, now 11 minutes, near a quarter of an hour). Measured at the coarse
 resolution (L0 = 0.02 m, 6 s, 3000 steps, 187 s wall, 2026-12-15): 3.64 revolutions
 counter-clockwise (t = 1.97 to 5.98 s), roundness 0.48: both checks pass (before the
 free-surface band viscosity the late noise broke the rotation off after 1.63). Demodulated
