@@ -154,7 +154,8 @@ class Numerics(_Strict):
         0.1,
         ge=0.0,
         description="Coefficient beta of the pairwise viscosity nu = beta L0 sqrt(|g| L0) on and next to the free "
-        "surface, where shifting does not act (it damps particle-scale motion there); 0 switches it off",
+        "surface, where shifting does not act, and between such particles and walls along the wall normal (it "
+        "damps particle-scale motion there); 0 switches it off",
     )
     reorder_interval: int = Field(20, ge=1, description="Steps between reorderings of the particles by cell")
     max_unfitted_fraction: float = Field(

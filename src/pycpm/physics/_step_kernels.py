@@ -135,7 +135,8 @@ def _pair_laplacian_scale(dim, radius, spacing):
 
 @numba.njit(cache=True, parallel=True)
 def surface_viscosity(positions, velocities, phase, kind, normal, band, offsets, indices, radius, spacing, viscosity):
-    """Acceleration of the pairwise viscosity of the free-surface band: nu sum_j (v_j - v_i) w_ij 2d / (lambda n0).
+    """The pairwise viscous term of the free-surface band, ``viscosity`` sum_j (v_j - v_i) w_ij 2d / (lambda n0):
+    the acceleration for ``viscosity`` = nu, the velocity change of a step for nu dt.
 
     The Laplacian of Koshizuka & Oka (1996, Nucl. Sci. Eng. 123:421), w = r_e / r - 1,
     lambda n0 = sum_j w r^2 on the lattice (exact for quadratic fields there), over the

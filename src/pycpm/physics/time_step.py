@@ -308,7 +308,7 @@ class TimeStepper:
                 self.numerics.collision_restitution,
             )
         if self.surface_viscosity > 0:
-            velocity += dt * kernels.surface_viscosity(
+            velocity += kernels.surface_viscosity(
                 predicted,
                 velocity,
                 p.fluid,
@@ -319,7 +319,7 @@ class TimeStepper:
                 neighbours.indices,
                 self.radius,
                 self.spacing,
-                self.surface_viscosity,
+                dt * self.surface_viscosity,  # The velocity change of the step
             )
         p.velocity[:] = velocity
         kernels.advance(p.position, start, predicted, velocity, fluid, dt, verlet)
