@@ -1,6 +1,9 @@
-"""Thread count of the parallel kernels (Numba) and of MKL (Pardiso), set together; OpenBLAS kept on one thread."""
+"""The process settings the step runs under: the thread count of the parallel kernels (Numba) and of MKL
+(Pardiso), set together; OpenBLAS kept on one thread; freed memory kept for the next step's arrays."""
 
 import ctypes
+import ctypes.util
+import sys
 
 import numba
 
@@ -39,3 +42,30 @@ def keep_blas_single_threaded() -> None:
     from threadpoolctl import ThreadpoolController
 
     ThreadpoolController().select(internal_api="openblas").limit(limits=1)
+
+
+#: glibc's mallopt parameters (malloc.h) and the largest mmap threshold it accepts on 64-bit systems.
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+_LARGEST_MMAP_THRESHOLD = 32 * 1024 * 1024
+
+
+def keep_freed_memory() -> None:
+    """Keep the memory of freed arrays in the heap for the next step's (glibc only; elsewhere nothing).
+
+    By default glibc maps every allocation above 128 kB afresh and returns it to the system
+    when freed, so each step's per-pair arrays (tens of MB at 10^5 particles) are faulted in
+    and zeroed by the kernel page by page again: on the 2D dam break at 2x10^5 particles, one
+    thread, that cost 1556 page faults and 0.047 s of system time a step (0.9 s), 0.0008 s with
+    the heap kept. Arrays up to 32 MB then come from the heap, and the heap is not trimmed.
+    """
+    if not sys.platform.startswith("linux"):
+        return
+    name = ctypes.util.find_library("c")
+    if name is None:
+        return
+    libc = ctypes.CDLL(name)
+    if not hasattr(libc, "mallopt"):  # Not glibc (e.g. musl)
+        return
+    libc.mallopt(_M_MMAP_THRESHOLD, _LARGEST_MMAP_THRESHOLD)
+    libc.mallopt(_M_TRIM_THRESHOLD, 2**31 - 1)

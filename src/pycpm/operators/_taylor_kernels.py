@@ -227,8 +227,8 @@ def _positive_laplacian(offsets, include, masked, i, dim, spacing, square_weight
             laplacian[p] *= scale
 
 
-@numba.njit(cache=True, parallel=True)
-def coefficients(positions, offsets, indices, include, max_order, spacing, radius, positive, chunk):
+@numba.njit(inline="always")
+def _coefficients(positions, offsets, indices, include, max_order, spacing, radius, positive, chunk, dim, terms):
     """Per-pair gradient and Laplacian coefficients C_ij (Eqs. 16-17), and fit orders.
 
     Pairs with ``include[p]`` false (when ``include`` is not empty) take no part in
@@ -238,8 +238,7 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
     Laplacian with negative weights falls back to the first-order fit and the
     positive Laplacian.
     """
-    n, dim = positions.shape
-    terms = dim + dim * (dim + 1) // 2
+    n = positions.shape[0]
     n_pairs = indices.shape[0]
     masked = include.shape[0] > 0
     limited = max_order.shape[0] > 0
@@ -329,6 +328,19 @@ def coefficients(positions, offsets, indices, include, max_order, spacing, radiu
             if size == dim and not capped and positive:
                 _positive_laplacian(offsets, include, masked, i, dim, spacing, square_weights, distances, laplacian)
     return gradient, laplacian, order
+
+
+# The fit's sizes as constants of each compiled kernel (dim, and the dim + dim (dim + 1) / 2 Taylor
+# terms): the compiler unrolls the small loops over them, 27 % faster than sizes read at run time (2D,
+# 10^5 particles, one thread: 0.063 s against 0.086 s a call; the same coefficients to the bit).
+@numba.njit(cache=True, parallel=True)
+def coefficients_2d(positions, offsets, indices, include, max_order, spacing, radius, positive, chunk):
+    return _coefficients(positions, offsets, indices, include, max_order, spacing, radius, positive, chunk, 2, 5)
+
+
+@numba.njit(cache=True, parallel=True)
+def coefficients_3d(positions, offsets, indices, include, max_order, spacing, radius, positive, chunk):
+    return _coefficients(positions, offsets, indices, include, max_order, spacing, radius, positive, chunk, 3, 9)
 
 
 @numba.njit(cache=True, parallel=True)

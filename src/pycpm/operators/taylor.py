@@ -93,7 +93,8 @@ def taylor_coefficients(
         max_order = _NO_LIMIT
     elif max_order.shape != (neighbours.n_particles,):
         raise ValueError(f"max_order has shape {max_order.shape}, expected ({neighbours.n_particles},)")
-    gradient, laplacian, order = kernels.coefficients(
+    fit = kernels.coefficients_2d if positions.shape[1] == 2 else kernels.coefficients_3d
+    gradient, laplacian, order = fit(
         positions,
         neighbours.offsets,
         neighbours.indices,

@@ -75,7 +75,7 @@ from pycpm.case.schema import Case
 from pycpm.linalg import get_solver, solve
 from pycpm.motion import MovingWalls
 from pycpm.neighbors import NeighbourList, cell_order, find_neighbours
-from pycpm.parallel import keep_blas_single_threaded
+from pycpm.parallel import keep_blas_single_threaded, keep_freed_memory
 from pycpm.operators import (
     TaylorCoefficients,
     divergence,
@@ -142,6 +142,7 @@ class TimeStepper:
         )
         self.solver = get_solver(solver_name or case.numerics.linear_solver)
         keep_blas_single_threaded()  # After the solver's imports have loaded SciPy's OpenBLAS
+        keep_freed_memory()
         fluids = list(case.fluids.values())
         self._kinematic_viscosity = np.array([f.viscosity / f.density for f in fluids])
         self._compressible = np.array([f.compressible for f in fluids])

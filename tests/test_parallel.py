@@ -1,0 +1,39 @@
+"""The process settings of pycpm.parallel."""
+
+import subprocess
+import sys
+
+import pytest
+
+#: Page faults a dam-break step (5624 particles) takes after three steps, the heap kept
+#: (``on``) or glibc's default in place (``off``: keep_freed_memory made a no-op).
+FAULTS_PER_STEP = """
+import resource, sys
+import pycpm.physics.time_step as time_step
+if sys.argv[1] == "off":
+    time_step.keep_freed_memory = lambda: None
+from pycpm.case import load_case
+from pycpm.case.builder import build_particles
+case = load_case("dam-break", ["particle_spacing=0.0025"]).case
+stepper = time_step.TimeStepper(case, build_particles(case), "superlu")
+for _ in range(3):
+    stepper.step(stepper.stable_time_step())
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(3):
+    stepper.step(stepper.stable_time_step())
+print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 3)
+"""
+
+
+def faults_per_step(mode: str) -> float:
+    result = subprocess.run(
+        [sys.executable, "-c", FAULTS_PER_STEP, mode], capture_output=True, text=True, check=True, timeout=300
+    )
+    return float(result.stdout.split()[-1])
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's heap settings")
+def test_a_step_reuses_the_memory_the_last_step_freed():
+    # Measured: 91 page faults a step with the heap kept against 1381 without.
+    kept, default = faults_per_step("on"), faults_per_step("off")
+    assert kept < 0.25 * default, (kept, default)
