@@ -56,8 +56,8 @@ def keep_freed_memory() -> None:
     By default glibc maps every allocation above 128 kB afresh and returns it to the system
     when freed, so each step's per-pair arrays (tens of MB at 10^5 particles) are faulted in
     and zeroed by the kernel page by page again: on the 2D dam break at 2x10^5 particles, one
-    thread, that cost 1556 page faults and 0.047 s of system time a step (0.9 s), 0.0008 s with
-    the heap kept. Arrays up to 32 MB then come from the heap, and the heap is not trimmed.
+    thread, that cost 1552 page faults and 0.039 s of system time a step (0.8 s); with the heap
+    kept 88 and 0.016 s. Arrays up to 32 MB then come from the heap, and the heap is not trimmed.
     """
     if not sys.platform.startswith("linux"):
         return

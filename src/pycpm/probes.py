@@ -7,12 +7,14 @@
   of the stencil. Where the fit is degenerate (fewer than dim + 1 particles, or all
   on a line) it is the weighted average. Gauge pressure p - p_atm unless the probe
   asks for ``absolute``; a sensor with no wet particle near reads atmospheric.
-- ``elevation``: the free-surface height at the gauge: among the free-surface
-  particles within 1.5 L0 (horizontally) of the gauge, those within L0 of the
-  highest, averaged with weights (1 - (d / 1.5 L0)^2)^2 of their horizontal distance
-  d; so it moves continuously with the particles, and a droplet far above does not
-  count. Before the first step, or with no surface particle there, the highest fluid
-  particle within L0; NaN where there is no fluid. For a lattice fill at rest it is
+- ``elevation``: the height of the water standing at the gauge, as a wire gauge reads it:
+  the fluid particles within 1.5 L0 (horizontally) of the gauge, taken upwards from the
+  lowest, form the column until the first vertical gap wider than COLUMN_GAP (spray and
+  a jet passing over the gauge lie beyond it and do not count); among the column's
+  free-surface particles, those within L0 of the highest are averaged with weights
+  (1 - (d / 1.5 L0)^2)^2 of their horizontal distance d, so that it moves continuously
+  with the particles. Before the first step, or with no surface particle in the column,
+  the top of the column; NaN where there is no fluid. For a lattice fill at rest it is
   the filled depth.
 - A probe with ``wall`` moves with that wall: it is read in the wall's own frame
   (particle positions carried back by the inverse of the wall's motion), so a
@@ -29,6 +31,10 @@ from pycpm.case.schema import Case
 from pycpm.motion import MovingWalls
 from pycpm.operators import influence_radius
 from pycpm.particles import Kind, ParticleSet
+
+#: Widest vertical gap, in units of L0, between the particles of the water column a wave gauge
+#: reads: inside water the particles within 1.5 L0 of the gauge lie about L0 / 3 apart in height.
+COLUMN_GAP = 2.0
 
 
 class Probes:
@@ -82,10 +88,15 @@ class Probes:
         spacing = self.case.particle_spacing
         horizontal = np.linalg.norm(position[:, :-1] - gauge, axis=1)
         height = position[:, -1]
-        window = surface & fluid & (horizontal <= 1.5 * spacing)
-        if window.any():
-            top = window & (height >= height[window].max() - spacing)
-            weight = (1.0 - (horizontal[top] / (1.5 * spacing)) ** 2) ** 2 + 1e-12
-            return float(np.sum(weight * height[top]) / np.sum(weight))
-        column = fluid & (horizontal <= spacing * (1 + 1e-9))
-        return float(height[column].max()) if column.any() else float("nan")
+        near = fluid & (horizontal <= 1.5 * spacing)
+        if not near.any():
+            return float("nan")
+        column = np.sort(height[near])
+        gaps = np.flatnonzero(np.diff(column) > COLUMN_GAP * spacing)
+        top = column[gaps[0]] if len(gaps) else column[-1]
+        window = surface & near & (height <= top)
+        if not window.any():
+            return float(top)
+        highest = window & (height >= height[window].max() - spacing)
+        weight = (1.0 - (horizontal[highest] / (1.5 * spacing)) ** 2) ** 2 + 1e-12
+        return float(np.sum(weight * height[highest]) / np.sum(weight))

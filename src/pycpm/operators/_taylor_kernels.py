@@ -331,8 +331,9 @@ def _coefficients(positions, offsets, indices, include, max_order, spacing, radi
 
 
 # The fit's sizes as constants of each compiled kernel (dim, and the dim + dim (dim + 1) / 2 Taylor
-# terms): the compiler unrolls the small loops over them, 27 % faster than sizes read at run time (2D,
-# 10^5 particles, one thread: 0.063 s against 0.086 s a call; the same coefficients to the bit).
+# terms): the compiler unrolls the small loops over them, faster than sizes read at run time (about 10^5
+# perturbed lattice points, one thread: 2D 0.060 s against 0.075 s a call, 3D 0.213 s against 0.255 s;
+# the same coefficients to the bit).
 @numba.njit(cache=True, parallel=True)
 def coefficients_2d(positions, offsets, indices, include, max_order, spacing, radius, positive, chunk):
     return _coefficients(positions, offsets, indices, include, max_order, spacing, radius, positive, chunk, 2, 5)
