@@ -12,12 +12,15 @@ quarter turn, and asks the path of (a, b) over that run to be round (a and b mor
 pressures at P1 and P2 and their times, the particle count and the seconds per step.
 
 Not in CI (its 187 s would bring CI, now 11 minutes, near a quarter of an hour). Measured at the coarse
-resolution (L0 = 0.02 m, 6 s, 3000 steps, 187 s wall, 2026-12-15): 3.64 revolutions
-counter-clockwise (t = 1.97 to 5.98 s), roundness 0.48: both checks pass (before the
-free-surface band viscosity the late noise broke the rotation off after 1.63). Demodulated
-at the forcing frequency period by period, b lags a by +89, +31, -12, -28 and -9 degrees:
-an ellipse whose axes turn, not a steady +-90 degree swirl. The full run (10^5 particles,
-12,000 steps) is beyond this machine's session.
+resolution (L0 = 0.02 m, 6 s, 3000 steps, 188 s wall, 2026-12-15, the present tree): 3.58
+revolutions counter-clockwise (t = 1.96 to 5.88 s) but roundness 0.36: FAIL. A tree whose band
+viscosity differed from it only in round-off (it multiplied the band's acceleration by dt;
+the present one passes nu dt into the kernel) gave 3.64 revolutions and roundness 0.48, a pass: the path
+is that marginal (before the band viscosity the late noise broke the rotation off after 1.63).
+Demodulated at the forcing frequency period by period, b lags a by +89, +31, -12, -28 and -9
+degrees: an ellipse whose axes turn, not a steady +-90 degree swirl (docs/theory.md gives the
+beating behind it). The full run (10^5 particles, 12,000 steps, about 1.8 hours on both
+cores) has not been made.
 """
 
 import time
