@@ -53,11 +53,12 @@ _LARGEST_MMAP_THRESHOLD = 32 * 1024 * 1024
 def keep_freed_memory() -> None:
     """Keep the memory of freed arrays in the heap for the next step's (glibc only; elsewhere nothing).
 
-    By default glibc maps every allocation above 128 kB afresh and returns it to the system
-    when freed, so each step's per-pair arrays (tens of MB at 10^5 particles) are faulted in
-    and zeroed by the kernel page by page again: on the 2D dam break at 2x10^5 particles, one
-    thread, that cost 1552 page faults and 0.039 s of system time a step (0.8 s); with the heap
-    kept 88 and 0.016 s. Arrays up to 32 MB then come from the heap, and the heap is not trimmed.
+    By default glibc maps allocations above its mmap threshold (128 kB, raised as larger blocks
+    are freed) afresh and trims freed heap back to the system, so each step's per-pair arrays
+    (tens of MB at 10^5 particles) are faulted in and zeroed by the kernel page by page again:
+    on the 2D dam break at 2x10^5 particles, one thread, that cost 1552 page faults and 0.039 s
+    of system time a step (0.8 s); with the heap kept 88 and 0.016 s. Arrays up to 32 MB then
+    come from the heap, and the heap is not trimmed.
     """
     if not sys.platform.startswith("linux"):
         return
