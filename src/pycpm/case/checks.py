@@ -17,6 +17,14 @@ def check_case(case: Case, base_directory: Path) -> None:
     three_d_key = "is a 3D key; this case has dimensions = 2"
     _check_length("gravity", case.gravity, dim)
 
+    for name, fluid in case.fluids.items():
+        if fluid.compressible and fluid.sound_speed is not None:
+            raise CaseError(
+                f"fluids.{name}.sound_speed",
+                fluid.sound_speed,
+                "applies to a liquid only; a compressible fluid follows its polytropic law (gamma)",
+            )
+
     for i, region in enumerate(case.regions):
         key = f"regions[{i}]"
         if region.fluid not in case.fluids:

@@ -33,6 +33,12 @@ class Fluid(_Strict):
     viscosity: float = Field(ge=0.0, description="Dynamic viscosity mu [Pa s]")
     compressible: bool = Field(False, description="Polytropic gas (Eqs. 20-21) instead of incompressible")
     gamma: float = Field(1.4, ge=1.0, description="Polytropic exponent (Eq. 20); used only when compressible")
+    sound_speed: float | None = Field(
+        None,
+        gt=0.0,
+        description="Artificial sound speed c [m/s] of a slightly compressible liquid (PPE rows of Eq. 21's form "
+        "with rho c^2 for gamma p); unset: incompressible",
+    )
 
 
 class Region(_Strict):

@@ -31,6 +31,11 @@ surface layers once the flow has rearranged them, push the velocity every step:
 the push grows as 1/dt, and free sloshing blew up at 2.2 s (1.9 s with dt halved);
 split, it runs cleanly (see docs/theory.md).
 
+A liquid with a ``sound_speed`` c (a case option, off by default) is slightly compressible: its
+rows carry Eq. (21)'s compressibility with rho0 c^2 for gamma p^n, p^(n+1) - p^n =
+-rho0 c^2 dt div(v^(n+1)), solved implicitly, so c sets no time-step bound; a released column
+rings at its quarter-wave period 4 H / c (tests/test_sound_speed.py).
+
 Pair densities in Eqs. (18)-(19) are the particles' reference densities: in water
 the 2/(rho_i + rho_j) weight is then 1/rho0 exactly, free of the noise of rho*.
 
@@ -147,6 +152,10 @@ class TimeStepper:
         self._kinematic_viscosity = np.array([f.viscosity / f.density for f in fluids])
         self._compressible = np.array([f.compressible for f in fluids])
         self._gamma = np.array([f.gamma for f in fluids])
+        # 1 / (rho0 c^2) of a slightly compressible liquid, zero for an incompressible one [1/Pa]
+        self._liquid_compliance = np.array(
+            [0.0 if f.sound_speed is None else 1.0 / (f.density * f.sound_speed**2) for f in fluids]
+        )
         self.has_air = bool(np.any(self._compressible[particles.fluid] & (particles.kind == Kind.FLUID)))
         self.times = StepTimes()
         self.diagnostics = StepDiagnostics()
@@ -246,13 +255,17 @@ class TimeStepper:
         flow_divergence = divergence(coefficients, neighbours, flow)
         weights = pair_weights(neighbours, pair_density, layer)
         source, density_source = self._sources(flow_divergence, density, pair_density, near_surface | interface, dt)
-        # Air rows, Eq. (21) linearised about p^n (physics/air.py), whatever the water's source.
-        compressibility = np.zeros(len(p))
+        # A slightly compressible liquid's rows: Eq. (21)'s form with rho0 c^2 for gamma p^n (the
+        # split source's potential still keeps rho0: it moves positions only, about 0.2 um a step
+        # in a column compressed 1 % by its weight). Air rows, Eq. (21) linearised about p^n
+        # (physics/air.py), whatever the water's source.
         atmospheric = self.case.atmospheric_pressure
+        compressibility = self._liquid_compliance[p.fluid] * (fluid & ~air) / dt**2
+        source -= compressibility * (p.pressure - atmospheric)
         if self.has_air:
             compressibility[air] = air_closure.compressibility(p.pressure[air], self._gamma[p.fluid[air]], dt)
             source[air] = flow_divergence[air] / dt - compressibility[air] * (p.pressure[air] - atmospheric)
-            compressibility[held] = 0.0  # Mean rows
+        compressibility[held] = 0.0  # Mean rows
 
         # 5. PPE, solved for the gauge pressure.
         role, known = self._roles(fluid, surface, wet, coefficients.fit_order, held)
