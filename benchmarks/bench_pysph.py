@@ -14,11 +14,13 @@ same fluid particles), to the same physical time (default 0.3 s: the surge reach
 
 PySPH: ``WCSPHScheme`` (Tait equation of state with gamma = 7, c0 = 10 sqrt(2 g H) for the column
 height H, artificial viscosity alpha = 0.1, Wendland quintic kernel, h = 1.3 dx, predictor-corrector
-integrator, dt = 0.125 h / c0 with adaptive stepping, as in PySPH's own 2D dam break), with three
-layers of boundary particles (the kernel's support is 2.6 dx) outside the walls and no lid (the jet
-stays below the tank's 0.6 m by 0.3 s). Its sensor is the Shepard (kernel-weighted) average of the
-fluid pressure within 2h of the sensor point, read after every step. pycpm: the case as shipped
-(walls, dummy layers, its lid) with its sensor read every 0.1 ms, on the same number of threads.
+integrator, as in PySPH's own 2D dam break) at the fixed step dt = 0.125 h / c0, with four layers of
+boundary particles outside the walls and no lid (the jet stays below the tank's 0.6 m by 0.3 s).
+With PySPH's adaptive step instead (about 0.3 h / c0 here) the run at 25,538 fluid particles blew
+up at t = 0.126 s (a surface particle beside the left wall at 4000 m/s, then a segmentation fault).
+Its sensor is the Shepard (kernel-weighted) average of the fluid pressure within 2h of the sensor
+point, read after every step. pycpm: the case as shipped (walls, dummy layers, its lid) with its
+sensor read every 0.1 ms, on the same number of threads.
 Wall time to solution is each code's run from the start of its time loop, compilation excluded
 (PySPH compiles on the first run of a given size; pycpm's kernels are compiled by a 2-step warm-up).
 """
@@ -69,7 +71,7 @@ PYSPH_APP = textwrap.dedent(
 
         def configure_scheme(self):
             self.scheme.configure_solver(kernel=WendlandQuintic(dim=2), integrator_cls=PECIntegrator, tf=END,
-                                         dt=0.125 * H / C0, adaptive_timestep=True, n_damp=50, fixed_h=False,
+                                         dt=0.125 * H / C0, adaptive_timestep=False, n_damp=50, fixed_h=False,
                                          pfreq=10**9)
 
         def create_particles(self):
@@ -96,10 +98,6 @@ PYSPH_APP = textwrap.dedent(
             near = q < 2.0
             w = np.where(near, (1 - q / 2) ** 4 * (2 * q + 1), 0.0)[near]  # Wendland C2 shape, Shepard-normalised
             self.readings.append((solver.t, float(np.sum(w * p[near]) / np.sum(w)) if near.any() else 0.0))
-            if len(self.readings) % 200 == 0 and solver.t > 0.1:
-                u, v, h = fluid.get("u", "v", "h")
-                k = int(np.argmax(u * u + v * v))
-                print("PROGRESS", solver.t, solver.dt, h.min(), np.sqrt(u[k]**2 + v[k]**2), x[k], y[k], p.min(), p.max(), flush=True)
 
 
     app = DamBreak(fname="dam_break_pysph", output_dir=OUT + "/pysph_output")

@@ -11,19 +11,18 @@ quarter turn, and asks the path of (a, b) over that run to be round (a and b mor
 45 degrees out of phase), not a diagonal standing wave. Reported besides: the peak
 pressures at P1 and P2 and their times, the particle count and the seconds per step.
 
-Not in CI (its 187 s would bring CI, now 11 minutes, near a quarter of an hour). Measured at the coarse
-resolution (L0 = 0.02 m, 6 s, 3000 steps, 188 s wall, 2026-12-15, the present tree): 3.58
-revolutions counter-clockwise (t = 1.96 to 5.88 s) but roundness 0.36: FAIL. A tree whose band
-viscosity differed from it only in round-off (it multiplied the band's acceleration by dt;
-the present one passes nu dt into the kernel) gave 3.64 revolutions and roundness 0.48, a pass: the path
-is that marginal (before the band viscosity the late noise broke the rotation off after 1.63).
-Demodulated at the forcing frequency period by period, b lags a by +89, +31, -12, -28 and -9
-degrees: an ellipse whose axes turn, not a steady +-90 degree swirl (docs/theory.md gives the
-beating behind it). The full run (L0 = 0.008 m, 99,348 particles, 2026-12-15, about 2.7 hours on
-both cores, shared for part of it): -1.05 revolutions from 1 to 2 s, then +0.93, +0.94 and +0.72
-in the next three seconds and -1.12 from 5 to 6 s: 2.63 revolutions counter-clockwise (t = 1.97 to
-4.92 s), roundness 0.62, short of the three asked for; P1 and P2 peaked at 1.61 and 1.42 kPa at
-t = 5.19 s; 42,432 fluid, 9806 s wall, 0.82 s a step (solver 0.34 s).
+Not in CI (its 210 s would bring CI, now 12 minutes, near a quarter of an hour). Measured at the coarse
+resolution (L0 = 0.02 m, 6 s, 3000 steps, 210 s wall, 2026-12-15) with the case's antiphase roll
+and pitch: 4.73 revolutions counter-clockwise (t = 1.00 to 5.77 s), 0.96-0.99 a second, roundness
+0.58: PASS; demodulated at the forcing frequency period by period b lags a by 56, 109, 143 and
+148 degrees (docs/theory.md: the near-resonant roll mode's lag drifts). P2's peak, 2505 Pa at
+t = 4.590 s, is a spike of two 5 ms samples (-496 Pa the next); outside 4.5-4.7 s P2 peaks at
+1472 Pa at t = 5.246 s. With the earlier excitation (pitch a quarter period ahead of roll) the swirl fell short:
+3.58 revolutions with roundness 0.36 at L0 = 0.02 m, and at the seed's L0 = 0.008 m (99,348
+particles, 2.7 hours on both cores) -1.05 revolutions from 1 to 2 s, then +0.93, +0.94, +0.72 a
+second and -1.12 from 5 to 6 s (2.63 revolutions counter-clockwise from t = 1.97 to 4.92 s,
+roundness 0.62; P1 and P2 peaked at 1.61 and 1.42 kPa at t = 5.19 s; 42,432 fluid, 9806 s wall,
+0.82 s a step, solver 0.34 s). The antiphase excitation has not been run at that resolution yet.
 """
 
 import time
