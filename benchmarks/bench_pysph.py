@@ -20,7 +20,8 @@ With PySPH's adaptive step instead (about 0.3 h / c0 here) the run at 25,538 flu
 up at t = 0.126 s (a surface particle beside the left wall at 4000 m/s, then a segmentation fault).
 Its sensor is the Shepard (kernel-weighted) average of the fluid pressure within 2h of the sensor
 point, read after every step. pycpm: the case as shipped (walls, dummy layers, its lid) with its
-sensor read every 0.1 ms, on the same number of threads.
+sensor read after every step (``on_step``; the probes keep the case's 1 ms interval, which
+leaves the time step free), on the same number of threads.
 Wall time to solution is each code's run from the start of its time loop, compilation excluded
 (PySPH compiles on the first run of a given size; pycpm's kernels are compiled by a 2-step warm-up).
 """
@@ -141,32 +142,33 @@ def run_pysph(python: Path, dx: float, end: float, threads: int, out: Path) -> d
 def run_pycpm(dx: float, end: float, threads: int, out: Path) -> dict:
     code = textwrap.dedent(
         f"""
-        import numba
+        import numba, numpy as np
         from pathlib import Path
         from pycpm.case import load_case
         from pycpm.simulation import Simulation
+        from pycpm.validation.dam_break import EveryStep
         numba.set_num_threads({threads})
-        over = ["particle_spacing={dx}", "output.probe_interval=0.0001", "output.snapshot_interval=10"]
+        over = ["particle_spacing={dx}", "output.snapshot_interval=10"]
         warm = load_case("dam-break", over + ["end_time={2e-3}"]).case
         Simulation(warm, Path("{out}/pycpm_warmup")).run(progress=False)
         case = load_case("dam-break", over + ["end_time={end}"]).case
-        Simulation(case, Path("{out}/pycpm")).run(progress=False)
+        sensor = EveryStep("P_far_wall")
+        Simulation(case, Path("{out}/pycpm")).run(progress=False, on_step=sensor)
+        np.savetxt("{out}/pycpm_sensor.csv", np.column_stack([sensor.time, sensor.pressure]), delimiter=",")
         """
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     if done.returncode != 0:
         raise SystemExit(f"pycpm run failed (exit {done.returncode}):\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}")
     summary = json.loads((out / "pycpm" / "summary.json").read_text(encoding="utf-8"))
-    from pycpm.io.probe_file import read_probes
-
-    probes = read_probes(out / "pycpm")
+    sensor = np.loadtxt(out / "pycpm_sensor.csv", delimiter=",")
     return {
         "wall_s": summary["wall_time_s"],
         "steps": summary["steps"],
         "fluid": summary["particles"]["fluid"],
         "boundary": summary["particles"]["wall"] + summary["particles"]["dummy"],
         "time_solver_s": summary["time_solver_s"],
-    } | _impact(probes["time"], probes["P_far_wall"])
+    } | _impact(sensor[:, 0], sensor[:, 1])
 
 
 def _impact(t, p) -> dict:

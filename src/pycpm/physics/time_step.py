@@ -256,9 +256,9 @@ class TimeStepper:
         weights = pair_weights(neighbours, pair_density, layer)
         source, density_source = self._sources(flow_divergence, density, pair_density, near_surface | interface, dt)
         # A slightly compressible liquid's rows: Eq. (21)'s form with rho0 c^2 for gamma p^n (the
-        # split source's potential still keeps rho0: it moves positions only, about 0.2 um a step
-        # in a column compressed 1 % by its weight). Air rows, Eq. (21) linearised about p^n
-        # (physics/air.py), whatever the water's source.
+        # split source's potential still aims at rho0; aiming at rho0 (1 + (p^n - p_atm) / (rho0 c^2))
+        # instead left a ringing column's period and mean pressure the same to four digits). Air
+        # rows, Eq. (21) linearised about p^n (physics/air.py), whatever the water's source.
         atmospheric = self.case.atmospheric_pressure
         compressibility = self._liquid_compliance[p.fluid] * (fluid & ~air) / dt**2
         source -= compressibility * (p.pressure - atmospheric)

@@ -67,7 +67,7 @@ def impact_peak(time_s, pressure):
     return float(pressure[k]), float(time_s[k]), len(maxima)
 
 
-class _EveryStep:
+class EveryStep:
     """Keeps one pressure probe's reading after every step (the probes' file holds one row per interval only);
     it reads all the case's probes, three in the dam breaks, each O(N), beside a step's cost."""
 
@@ -94,7 +94,7 @@ def run_case(name, overrides, resolution, out, tolerance, stable_until, impact_c
     the impact's cleanliness is a check with ``impact_check``, a note otherwise."""
     case = load_case(name, overrides).case
     started = time.perf_counter()
-    wall_sensor = _EveryStep("P_far_wall")
+    wall_sensor = EveryStep("P_far_wall")
     summary = Simulation(case, out).run(progress=False, on_step=wall_sensor)
     probes = read_probes(out)
     t = probes["time"]

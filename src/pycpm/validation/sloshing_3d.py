@@ -17,7 +17,10 @@ and pitch: 4.73 revolutions counter-clockwise (t = 1.00 to 5.77 s), 0.96-0.99 a 
 0.58: PASS; demodulated at the forcing frequency period by period b lags a by 56, 109, 143 and
 148 degrees (docs/theory.md: the near-resonant roll mode's lag drifts). P2's peak, 2505 Pa at
 t = 4.590 s, is a spike of two 5 ms samples (-496 Pa the next); outside 4.5-4.7 s P2 peaks at
-1472 Pa at t = 5.246 s. With the earlier excitation (pitch a quarter period ahead of roll) the swirl fell short:
+1472 Pa at t = 5.246 s. At L0 = 0.0148 m (23,760 particles, 6300 fluid, dt = 1 ms, 6000 steps,
+858 s on both cores, 0.143 s a step, solver 0.057 s): 4.85 revolutions counter-clockwise
+(t = 1.00 to 5.96 s; 0.99, 0.98, 0.93, 0.85 a second), roundness 0.78, P1 and P2 peaks 1329 and
+1473 Pa. With the earlier excitation (pitch a quarter period ahead of roll) the swirl fell short:
 3.58 revolutions with roundness 0.36 at L0 = 0.02 m, and at the seed's L0 = 0.008 m (99,348
 particles, 2.7 hours on both cores) -1.05 revolutions from 1 to 2 s, then +0.93, +0.94, +0.72 a
 second and -1.12 from 5 to 6 s (2.63 revolutions counter-clockwise from t = 1.97 to 4.92 s,
