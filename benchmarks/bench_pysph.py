@@ -23,7 +23,7 @@ point, read after every step. pycpm: the case as shipped (walls, dummy layers, i
 sensor read after every step (``on_step``; the probes keep the case's 1 ms interval, which
 leaves the time step free), on the same number of threads.
 Wall time to solution is each code's run from the start of its time loop, compilation excluded
-(PySPH compiles on the first run of a given size; pycpm's kernels are compiled by a 2-step warm-up).
+(PySPH compiles on the first run of a given size; pycpm's kernels are compiled by a 2 ms warm-up run).
 """
 
 import argparse
@@ -36,6 +36,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from pycpm.validation.dam_break import impact_peak
 
 COLUMN = (0.1, 0.2)  # width a, height 2a [m]
 TANK = 0.4
@@ -174,8 +176,6 @@ def run_pycpm(dx: float, end: float, threads: int, out: Path) -> dict:
 def _impact(t, p) -> dict:
     """Peak, its time, the maxima standing out by a quarter of it within 0.02 s of the arrival (as the dam-break
     validation counts them), and the roughness: RMS of the second difference over those 0.02 s, resampled at 0.1 ms."""
-    from pycpm.validation.dam_break import impact_peak
-
     peak, when, maxima = impact_peak(t, p)
     arrival = t[np.argmax(p > 0.1 * peak)]
     grid = np.arange(arrival, arrival + 0.02, 1e-4)

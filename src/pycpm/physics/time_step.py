@@ -260,8 +260,11 @@ class TimeStepper:
         # instead left a ringing column's period and mean pressure the same to four digits). Air
         # rows, Eq. (21) linearised about p^n (physics/air.py), whatever the water's source.
         atmospheric = self.case.atmospheric_pressure
-        compressibility = self._liquid_compliance[p.fluid] * (fluid & ~air) / dt**2
-        source -= compressibility * (p.pressure - atmospheric)
+        compressibility = np.zeros(len(p))
+        if self._liquid_compliance.any():
+            liquid = fluid & ~air
+            compressibility[liquid] = self._liquid_compliance[p.fluid[liquid]] / dt**2
+            source[liquid] -= compressibility[liquid] * (p.pressure[liquid] - atmospheric)
         if self.has_air:
             compressibility[air] = air_closure.compressibility(p.pressure[air], self._gamma[p.fluid[air]], dt)
             source[air] = flow_divergence[air] / dt - compressibility[air] * (p.pressure[air] - atmospheric)
