@@ -8,9 +8,10 @@
   10, no pivoting, MMD ordering of A^T + A; the default COLAMD ordering with
   pivoting broke down as "exactly singular" on a 12.8k-unknown dam-break system),
   relative tolerance 1e-10, warm-started from the previous pressure.
-- ``amg``: PyAMG as the preconditioner of BiCGStab, warm-started from the previous
-  pressure, relative tolerance 1e-6, checked by the registry at 1e-5 instead of the
-  direct solvers' 1e-8: the pressures then agree with a direct solve to 0.1 % over a
+- ``amg``: PyAMG's hierarchy, cycled in parallel (``linalg.multigrid``), as the
+  preconditioner of SciPy's BiCGStab, warm-started from the previous pressure,
+  relative tolerance 1e-6, checked by the registry at 1e-5 instead of the direct
+  solvers' 1e-8: the pressures then agree with a direct solve to 0.1 % over a
   dam-break run (``tests/test_ppe.py``), far below the noise of an impact peak. The
   hierarchy (classical AMG, direct interpolation; the measurements: ``Amg``) is rebuilt
   for every matrix.
@@ -21,6 +22,7 @@
 import numpy as np
 import scipy.sparse.linalg
 
+from pycpm.linalg.multigrid import VCycle
 from pycpm.linalg.registry import RESIDUAL_TOLERANCE, SolverUnavailable, register
 
 
@@ -109,6 +111,9 @@ class Gmres:
 class Amg:
     """PyAMG classical (Ruge-Stueben) AMG with direct interpolation as the preconditioner of BiCGStab.
 
+    PyAMG builds the hierarchy; the V-cycle and the products with the matrix run in
+    parallel (``linalg.multigrid``).
+
     Measured on the balanced systems of ``physics.ppe`` (both right-hand sides of the split
     source, set-up and solves, one thread): on the 2D dam break 0.75 s at 3.8x10^5 unknowns
     (2 BiCGStab iterations a column) against 3.13 s for smoothed aggregation (10) and 3.61 s
@@ -129,15 +134,23 @@ class Amg:
         self._build = pyamg.ruge_stuben_solver
 
     def solve(self, matrix, rhs, initial_guess=None, limits=None):
-        hierarchy = self._build(matrix.tocsr(), interpolation="direct")
+        cycle = VCycle(self._build(matrix.tocsr(), interpolation="direct"))
+        operator = scipy.sparse.linalg.LinearOperator(matrix.shape, cycle.matvec, dtype=np.float64)
+        preconditioner = scipy.sparse.linalg.LinearOperator(matrix.shape, cycle, dtype=np.float64)
         columns = rhs.reshape(len(rhs), -1)
         guesses = np.zeros_like(columns) if initial_guess is None else initial_guess.reshape(columns.shape)
         tolerances = _tolerances(self.relative_tolerance, limits, columns.shape[1])
         solution = np.zeros_like(columns)
         for k in range(columns.shape[1]):  # The registry checks each column's residual
             if columns[:, k].any():
-                solution[:, k] = hierarchy.solve(
-                    columns[:, k], x0=guesses[:, k], tol=tolerances[k], maxiter=self.max_iterations, accel="bicgstab"
+                solution[:, k], _ = scipy.sparse.linalg.bicgstab(
+                    operator,
+                    columns[:, k],
+                    x0=guesses[:, k],
+                    rtol=tolerances[k],
+                    atol=0.0,
+                    maxiter=self.max_iterations,
+                    M=preconditioner,
                 )
         return solution.reshape(rhs.shape)
 
