@@ -35,12 +35,12 @@ def test_the_registry_has_the_paper_solvers():
 @pytest.mark.parametrize("solver_name", [name for name, reason in available_solvers().items() if not reason])
 @pytest.mark.parametrize("system_name", sorted(SYSTEMS))
 def test_every_available_solver_solves_the_same_systems(solver_name, system_name):
-    # Direct solvers and the GMRES baseline to 1e-8; AMG to its physics-tied 1e-5 (see solvers.py).
+    # Direct solvers and the GMRES baseline to 1e-8; AMG to its physics-tied 1e-4 (see solvers.py).
     system = SYSTEMS[system_name]
     solver = get_solver(solver_name)
     x = solve(solver, system.matrix, system.rhs)
     residual = np.linalg.norm(system.matrix @ x - system.rhs) / np.linalg.norm(system.rhs)
-    limit = 1e-5 if solver.name == "amg" else 1e-8  # auto: below 4000 unknowns, the direct solver
+    limit = 1e-4 if solver.name == "amg" else 1e-8  # auto: below 4000 unknowns, the direct solver
     assert getattr(solver, "residual_limit", 1e-8) == limit
     assert residual < limit
     reference = scipy.sparse.linalg.spsolve(system.matrix.tocsc(), system.rhs)
@@ -170,8 +170,8 @@ def test_auto_picks_by_size():
     assert solver.residual_limit == 1e-8  # The direct solver took it
     large = scipy.sparse.diags([-1.0, 4.0, -1.0], [-1, 0, 1], shape=(5_000, 5_000), format="csr")
     x = solve(solver, large, np.ones(5_000))
-    assert solver.residual_limit == 1e-5  # AMG took it
-    assert np.linalg.norm(large @ x - 1.0) / np.sqrt(5_000) < 1e-5
+    assert solver.residual_limit == 1e-4  # AMG took it
+    assert np.linalg.norm(large @ x - 1.0) / np.sqrt(5_000) < 1e-4
     solve(solver, large[:3_000, :3_000].tocsr(), np.ones(3_000))
     assert solver.residual_limit == 1e-8
     # A 3D-like system (27-point stencil, 27 entries a row) goes to AMG from 1000 unknowns.
@@ -180,13 +180,13 @@ def test_auto_picks_by_size():
     wide = (27.0 * scipy.sparse.identity(12**3) - cube).tocsr()
     assert wide.nnz > 20 * wide.shape[0]
     solve(solver, wide, np.ones(12**3))
-    assert solver.residual_limit == 1e-5
+    assert solver.residual_limit == 1e-4
     solve(solver, wide[:900, :900].tocsr(), np.ones(900))
     assert solver.residual_limit == 1e-8
 
 
 def test_amg_tolerance_leaves_the_flow_unchanged():
-    # 40 steps of the collapsing dam break with AMG-BiCGStab (relative tolerance 1e-6) and
+    # 40 steps of the collapsing dam break with AMG-BiCGStab (relative tolerance 1e-5) and
     # with the direct SuperLU: the pressures agree to 0.1 % of the largest.
     pressures = {}
     for name in ("superlu", "amg"):
@@ -200,6 +200,22 @@ def test_amg_tolerance_leaves_the_flow_unchanged():
     assert np.abs(pressures["amg"] - pressures["superlu"]).max() < 1e-3 * scale
 
 
+def test_amg_tolerance_holds_the_impact_pressure():
+    # The dam break's surge hitting the far wall (t = 0.212 s, the largest pressure near its
+    # peak): that step's system solved by AMG-BiCGStab from the previous pressure, as in a
+    # run, agrees with SuperLU's to 0.1 % of the largest pressure (measured: 2x10^-5).
+    case = load_case("dam-break", ["particle_spacing=0.004"]).case
+    stepper = TimeStepper(case, build_particles(case), "superlu")
+    for _ in range(530):
+        previous = stepper.particles.pressure - case.atmospheric_pressure
+        stepper.step(0.0004)
+    system = stepper.last_system
+    exact = solve(get_solver("superlu"), system.matrix, system.rhs)
+    assert np.abs(exact).max() > 3 * case.fluids["water"].density * 9.81 * 0.2  # The impact, not the hydrostatics
+    amg = solve(get_solver("amg"), system.matrix, system.rhs, previous[system.particle_of_row])
+    assert np.abs(amg - exact).max() < 1e-3 * np.abs(exact).max()
+
+
 @pytest.mark.parametrize("solver_name", ["amg", "gmres"])
 def test_a_loosened_column_is_solved_to_its_own_limit(solver_name):
     # The split source asks 1e-3 of the position potential; the pressure keeps the solver's limit.
@@ -208,7 +224,7 @@ def test_a_loosened_column_is_solved_to_its_own_limit(solver_name):
     right = np.column_stack([system.rhs, system.rhs])
     x = solve(get_solver(solver_name), system.matrix, right, limits=[None, 1e-2])
     residual = np.linalg.norm(system.matrix @ x - right, axis=0) / np.linalg.norm(right, axis=0)
-    own = 1e-5 if solver_name == "amg" else 1e-8
+    own = 1e-4 if solver_name == "amg" else 1e-8
     assert residual[0] < own and residual[1] < 1e-2
     assert residual[1] > 10 * residual[0]  # It did stop earlier
 

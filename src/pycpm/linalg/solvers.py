@@ -10,9 +10,12 @@
   relative tolerance 1e-10, warm-started from the previous pressure.
 - ``amg``: PyAMG's hierarchy, cycled in parallel (``linalg.multigrid``), as the
   preconditioner of SciPy's BiCGStab, warm-started from the previous pressure,
-  relative tolerance 1e-6, checked by the registry at 1e-5 instead of the direct
-  solvers' 1e-8: the pressures then agree with a direct solve to 0.1 % over a
-  dam-break run (``tests/test_ppe.py``), far below the noise of an impact peak. The
+  relative tolerance 1e-5, checked by the registry at 1e-4 instead of the direct
+  solvers' 1e-8: the pressures then agree with a direct solve to 0.1 % of the largest
+  over the collapse of a dam break and on its impact's systems (``tests/test_ppe.py``;
+  measured on 16 systems of the impact at 12.9x10^3 unknowns: 2.3x10^-4 of the largest
+  pressure at most, 3.8x10^-5 at 1e-6, which took 13 V-cycles a system where 1e-5
+  took 11). The
   hierarchy (classical AMG, direct interpolation; the measurements: ``Amg``) is rebuilt
   for every matrix.
 - ``auto``: ``pardiso`` (``superlu`` where pypardiso does not import) below 4000
@@ -124,8 +127,8 @@ class Amg:
     """
 
     name = "amg"
-    relative_tolerance = 1e-6
-    residual_limit = 1e-5  # The registry's check for this solver (see the module docstring)
+    relative_tolerance = 1e-5
+    residual_limit = 1e-4  # The registry's check for this solver (see the module docstring)
     max_iterations = 300
 
     def __init__(self):
