@@ -45,13 +45,15 @@ class _Level:
         self.A, self.P, self.R = _Csr(level.A), _Csr(level.P), _Csr(level.R)
         rows = self.A.shape[0]
         self.blocks = kernels.block_starts(rows, BLOCK_ROWS)
+        diagonal = level.A.diagonal()
+        self.inverse_diagonal = np.divide(1.0, diagonal, out=np.zeros(rows), where=diagonal != 0.0)
         self.x, self.residual, self.start = np.empty(rows), np.empty(rows), np.empty(rows)
         self.b_coarse = np.empty(self.R.shape[0])
 
     def smooth(self, b):
         """One symmetric Gauss-Seidel sweep (forward, then backward) on self.x."""
-        kernels.gauss_seidel(*self.A.arrays, self.x, b, self.blocks, self.start, True)
-        kernels.gauss_seidel(*self.A.arrays, self.x, b, self.blocks, self.start, False)
+        for forward in (True, False):
+            kernels.gauss_seidel(*self.A.arrays, self.inverse_diagonal, self.x, b, self.blocks, self.start, forward)
 
 
 class VCycle:
