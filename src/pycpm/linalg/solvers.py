@@ -25,7 +25,6 @@
 import numpy as np
 import scipy.sparse.linalg
 
-from pycpm.linalg.multigrid import VCycle
 from pycpm.linalg.registry import RESIDUAL_TOLERANCE, SolverUnavailable, register
 
 
@@ -112,18 +111,19 @@ class Gmres:
 
 @register("amg")
 class Amg:
-    """PyAMG classical (Ruge-Stueben) AMG with direct interpolation as the preconditioner of BiCGStab.
+    """Classical (Ruge-Stueben) AMG with direct interpolation as the preconditioner of BiCGStab.
 
-    PyAMG builds the hierarchy; the V-cycle and the products with the matrix run in
-    parallel (``linalg.multigrid``).
+    The hierarchy is PyAMG's ``ruge_stuben_solver(interpolation="direct")``, built and cycled
+    in parallel by ``linalg.multigrid`` (PyAMG's C/F splitting, Numba kernels for the rest).
 
-    Measured on the balanced systems of ``physics.ppe`` (both right-hand sides of the split
-    source, set-up and solves, one thread): on the 2D dam break 0.75 s at 3.8x10^5 unknowns
-    (2 BiCGStab iterations a column) against 3.13 s for smoothed aggregation (10) and 3.61 s
-    for Pardiso; 2-5 iterations at 2x10^4 and 4x10^4 unknowns over 300 steps of the collapse,
-    where classical interpolation took 2-4 and smoothed aggregation 6-11; on a 3D dam break
-    (5.0x10^4 unknowns, 31 entries a row) 0.40 s against 0.42 s for smoothed aggregation and
-    0.77 s for classical interpolation. The set-up is deterministic (no random start vector).
+    Measured (with PyAMG's own set-up and cycle) on the balanced systems of ``physics.ppe``
+    (both right-hand sides of the split source, set-up and solves, one thread): on the 2D
+    dam break 0.75 s at 3.8x10^5 unknowns (2 BiCGStab iterations a column) against 3.13 s
+    for smoothed aggregation (10) and 3.61 s for Pardiso; 2-5 iterations at 2x10^4 and
+    4x10^4 unknowns over 300 steps of the collapse, where classical interpolation took 2-4
+    and smoothed aggregation 6-11; on a 3D dam break (5.0x10^4 unknowns, 31 entries a row)
+    0.40 s against 0.42 s for smoothed aggregation and 0.77 s for classical interpolation.
+    The set-up is deterministic (no random start vector).
     """
 
     name = "amg"
@@ -132,12 +132,12 @@ class Amg:
     max_iterations = 300
 
     def __init__(self):
-        import pyamg  # A core dependency, imported only when this solver is chosen
+        from pycpm.linalg import multigrid  # Imports PyAMG (a core dependency) only when this solver is chosen
 
-        self._build = pyamg.ruge_stuben_solver
+        self._multigrid = multigrid
 
     def solve(self, matrix, rhs, initial_guess=None, limits=None):
-        cycle = VCycle(self._build(matrix.tocsr(), interpolation="direct"))
+        cycle = self._multigrid.VCycle(self._multigrid.classical_levels(matrix.tocsr()))
         operator = scipy.sparse.linalg.LinearOperator(matrix.shape, cycle.matvec, dtype=np.float64)
         preconditioner = scipy.sparse.linalg.LinearOperator(matrix.shape, cycle, dtype=np.float64)
         columns = rhs.reshape(len(rhs), -1)
