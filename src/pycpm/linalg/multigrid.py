@@ -88,7 +88,7 @@ def strength(A) -> scipy.sparse.csr_array:
     indptr = _starts(counts)
     indices = np.empty(indptr[-1], dtype=np.int32)
     kernels.strong_fill(*a.arrays, THETA, indptr, indices)
-    return scipy.sparse.csr_array((np.ones(len(indices)), indices, indptr), shape=A.shape)
+    return scipy.sparse.csr_array((np.ones(len(indices), dtype=np.int8), indices, indptr), shape=A.shape)
 
 
 def ruge_stueben_splitting(strong) -> np.ndarray:
