@@ -26,7 +26,9 @@ from pycpm.linalg import _multigrid_kernels as kernels
 BLOCK_ROWS = 2048
 
 
-_UNSIGNED = {4: np.uint32, 8: np.uint64}
+def _unsigned(indices: np.ndarray) -> np.ndarray:
+    """Non-negative signed indices viewed as unsigned ones of the same size (no copy)."""
+    return indices.view({4: np.uint32, 8: np.uint64}[indices.dtype.itemsize])
 
 
 class _Csr:
@@ -40,8 +42,7 @@ class _Csr:
 
     def __init__(self, matrix):
         matrix = scipy.sparse.csr_array(matrix)
-        self.indptr = matrix.indptr.view(_UNSIGNED[matrix.indptr.dtype.itemsize])
-        self.indices = matrix.indices.view(_UNSIGNED[matrix.indices.dtype.itemsize])
+        self.indptr, self.indices = _unsigned(matrix.indptr), _unsigned(matrix.indices)
         self.data = matrix.data.astype(np.float64, copy=False)
         self.shape = matrix.shape
 
@@ -110,12 +111,12 @@ def direct_interpolation(A, strong, splitting) -> scipy.sparse.csr_array:
     """P of the direct interpolation (``_multigrid_kernels.interpolation_fill``) for a C/F splitting (1: coarse)."""
     is_coarse = splitting.astype(bool)
     coarse = np.where(is_coarse, np.cumsum(is_coarse) - 1, -1).astype(np.int64)
-    s = _Csr(strong)
+    strong_indptr, strong_indices = _unsigned(strong.indptr), _unsigned(strong.indices)
     counts = np.empty(A.shape[0], dtype=np.int64)
-    kernels.interpolation_counts(s.indptr, s.indices, coarse, counts)
+    kernels.interpolation_counts(strong_indptr, strong_indices, coarse, counts)
     indptr = _starts(counts)
     indices, data = np.empty(indptr[-1], dtype=np.int32), np.empty(indptr[-1])
-    kernels.interpolation_fill(*_Csr(A).arrays, s.indptr, s.indices, coarse, indptr, indices, data)
+    kernels.interpolation_fill(*_Csr(A).arrays, strong_indptr, strong_indices, coarse, indptr, indices, data)
     return scipy.sparse.csr_array((data, indices, indptr), shape=(A.shape[0], int(is_coarse.sum())))
 
 
