@@ -10,23 +10,13 @@ import numpy as np
 
 
 @numba.njit(cache=True, parallel=True)
-def matvec(indptr, indices, data, x, out):
-    """out = A x."""
+def matvec(indptr, indices, data, x, out, add):
+    """out = A x, or out += A x with ``add``."""
     for i in numba.prange(indptr.shape[0] - 1):
-        s = 0.0
+        s = out[i] if add else 0.0
         for k in range(indptr[i], indptr[i + 1]):
             s += data[k] * x[indices[k]]
         out[i] = s
-
-
-@numba.njit(cache=True, parallel=True)
-def add_matvec(indptr, indices, data, x, out):
-    """out += A x."""
-    for i in numba.prange(indptr.shape[0] - 1):
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            s += data[k] * x[indices[k]]
-        out[i] += s
 
 
 @numba.njit(cache=True, parallel=True)

@@ -174,14 +174,14 @@ class VCycle:
         level.x[:] = 0.0
         level.smooth(b)
         kernels.residual(*level.A.arrays, level.x, b, level.residual)
-        kernels.matvec(*level.R.arrays, level.residual, level.b_coarse)
+        kernels.matvec(*level.R.arrays, level.residual, level.b_coarse, False)
         correction = self._cycle(depth + 1, level.b_coarse)
-        kernels.add_matvec(*level.P.arrays, correction, level.x)
+        kernels.matvec(*level.P.arrays, correction, level.x, True)
         level.smooth(b)
         return level.x
 
     def matvec(self, x: np.ndarray) -> np.ndarray:
         """A x with the finest matrix, in parallel."""
         out = np.empty(self.shape[0])
-        kernels.matvec(*self._fine.arrays, np.ascontiguousarray(x, dtype=np.float64), out)
+        kernels.matvec(*self._fine.arrays, np.ascontiguousarray(x, dtype=np.float64), out, False)
         return out
