@@ -46,6 +46,8 @@ def test_the_set_up_is_pyamgs():
     coarse = multigrid.product(P.T.tocsr(), multigrid.product(matrix, P))
     galerkin = P.T @ matrix @ P
     assert abs(coarse - galerkin).max() < 1e-13 * abs(galerkin).max()
+    # The whole hierarchy: the first coarse level alike; deeper ones may split ties otherwise, as
+    # our products keep each row's columns in order of first appearance, SciPy's in another order.
     levels, theirs = classical_levels(matrix), pyamg.ruge_stuben_solver(matrix, interpolation="direct").levels
     assert len(levels) >= 4 and [level.A.shape for level in levels[:2]] == [level.A.shape for level in theirs[:2]]
 

@@ -1,4 +1,5 @@
-"""Numba kernels of the V-cycle in :mod:`pycpm.linalg.multigrid`.
+"""Numba kernels of :mod:`pycpm.linalg.multigrid`: the V-cycle's products and smoother, the set-up's
+strength, interpolation and sparse products.
 
 The smoother is Gauss-Seidel in blocks of consecutive rows: within a block each row uses its
 block's newest values, across blocks the values of the sweep's start. The blocks depend on the
@@ -58,17 +59,29 @@ def block_starts(rows: int, block_rows: int) -> np.ndarray:
     return np.linspace(0, rows, blocks + 1).round().astype(np.int64)
 
 
+@numba.njit(cache=True)
+def _strong_threshold(indptr, indices, data, i, theta):
+    """theta max_(k != i) |a_ik|: an off-diagonal entry of row i at least this large (and nonzero) is strong."""
+    largest = 0.0
+    for k in range(indptr[i], indptr[i + 1]):
+        if indices[k] != i:
+            largest = max(largest, abs(data[k]))
+    return theta * largest
+
+
+@numba.njit(cache=True)
+def _is_strong(indices, data, i, k, threshold):
+    return indices[k] != i and data[k] != 0.0 and abs(data[k]) >= threshold
+
+
 @numba.njit(cache=True, parallel=True)
 def strong_counts(indptr, indices, data, theta, counts):
     """Strong connections of each row (classical measure): off-diagonal |a_ij| >= theta max_(k != i) |a_ik|."""
     for i in numba.prange(indptr.shape[0] - 1):
-        largest = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            if indices[k] != i:
-                largest = max(largest, abs(data[k]))
+        threshold = _strong_threshold(indptr, indices, data, i, theta)
         count = 0
         for k in range(indptr[i], indptr[i + 1]):
-            if indices[k] != i and abs(data[k]) >= theta * largest and data[k] != 0.0:
+            if _is_strong(indices, data, i, k, threshold):
                 count += 1
         counts[i] = count
 
@@ -77,13 +90,10 @@ def strong_counts(indptr, indices, data, theta, counts):
 def strong_fill(indptr, indices, data, theta, strong_indptr, strong_indices):
     """The columns of the strong connections counted by ``strong_counts``, in the row's order."""
     for i in numba.prange(indptr.shape[0] - 1):
-        largest = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            if indices[k] != i:
-                largest = max(largest, abs(data[k]))
+        threshold = _strong_threshold(indptr, indices, data, i, theta)
         at = strong_indptr[i]
         for k in range(indptr[i], indptr[i + 1]):
-            if indices[k] != i and abs(data[k]) >= theta * largest and data[k] != 0.0:
+            if _is_strong(indices, data, i, k, threshold):
                 strong_indices[at] = indices[k]
                 at += 1
 
