@@ -3,16 +3,18 @@
 import numba
 import numpy as np
 
+CHUNK = 256  # Particles a thread takes at a time in the fill, with one scratch row
+
 
 @numba.njit(cache=True, parallel=True)
-def cell_of_particles(positions, lower, cell_size, strides):
-    """Linear index of each particle's cell in a grid padded by one cell on every side."""
+def cell_of_particles(positions, lower, cell_size, pad, strides):
+    """Linear index of each particle's cell in a grid padded by ``pad`` cells on every side."""
     n, dim = positions.shape
     cells = np.empty(n, dtype=np.int64)
     for i in numba.prange(n):
         c = 0
         for a in range(dim):
-            c += (int((positions[i, a] - lower[a]) / cell_size) + 1) * strides[a]
+            c += (int((positions[i, a] - lower[a]) / cell_size) + pad) * strides[a]
         cells[i] = c
     return cells
 
@@ -35,57 +37,69 @@ def counting_sort(cells, n_cells):
     return order, starts
 
 
+@numba.njit(cache=True, inline="always")
+def _within(ordered, p, x, y, z, radius_squared):
+    dx = ordered[p, 0] - x
+    dy = ordered[p, 1] - y
+    dz = ordered[p, 2] - z
+    return dx * dx + dy * dy + dz * dz <= radius_squared
+
+
 @numba.njit(cache=True, parallel=True)
-def count_neighbours(positions, cells, order, starts, stencil, radius_squared):
-    n, dim = positions.shape
-    counts = np.zeros(n, dtype=np.int64)
-    for i in numba.prange(n):
+def count_neighbours(ordered, cells, starts, runs, reach, radius_squared):
+    """Per particle in cell order, how many others lie within the radius.
+
+    ``ordered`` holds the positions sorted by cell and padded to three columns (z = 0 in
+    2D, which leaves every squared distance as it is); ``cells`` their cells. Each entry
+    of ``runs`` is the middle cell of 2 reach + 1 cells that follow one another along the
+    last axis, so that their particles are one contiguous range of ``ordered``.
+    """
+    n = ordered.shape[0]
+    counts = np.empty(n, dtype=np.int64)
+    for q in numba.prange(n):
+        x, y, z = ordered[q, 0], ordered[q, 1], ordered[q, 2]
         found = 0
-        for s in range(stencil.shape[0]):
-            c = cells[i] + stencil[s]
-            for p in range(starts[c], starts[c + 1]):
-                j = order[p]
-                if j == i:
-                    continue
-                d2 = 0.0
-                for a in range(dim):
-                    d = positions[j, a] - positions[i, a]
-                    d2 += d * d
-                if d2 <= radius_squared:
+        for s in range(runs.shape[0]):
+            middle = cells[q] + runs[s]
+            for p in range(starts[middle - reach], starts[middle + reach + 1]):
+                if _within(ordered, p, x, y, z, radius_squared):
                     found += 1
-        counts[i] = found
+        counts[q] = found - 1  # Itself, at distance zero
     return counts
 
 
 @numba.njit(cache=True, parallel=True)
-def fill_neighbours(positions, cells, order, starts, stencil, radius_squared, offsets):
-    """Write each particle's neighbours into its CSR row, sorted by index."""
-    n, dim = positions.shape
+def fill_neighbours(ordered, cells, order, starts, runs, reach, radius_squared, offsets, longest):
+    """Write each particle's neighbours into its CSR row (``offsets`` by particle), sorted by index.
+
+    A row is first gathered into a scratch of ``longest`` + 1 entries, the largest count
+    plus one, writing every candidate and advancing only past those within the radius: no
+    branch on the distance test.
+    """
+    n = ordered.shape[0]
     indices = np.empty(offsets[n], dtype=np.int32)
-    for i in numba.prange(n):
-        k = offsets[i]
-        for s in range(stencil.shape[0]):
-            c = cells[i] + stencil[s]
-            for p in range(starts[c], starts[c + 1]):
-                j = order[p]
-                if j == i:
-                    continue
-                d2 = 0.0
-                for a in range(dim):
-                    d = positions[j, a] - positions[i, a]
-                    d2 += d * d
-                if d2 <= radius_squared:
-                    indices[k] = j
-                    k += 1
-        # Insertion sort of the short row keeps the CSR canonical and deterministic.
-        begin = offsets[i]
-        for q in range(begin + 1, k):
-            value = indices[q]
-            r = q - 1
-            while r >= begin and indices[r] > value:
-                indices[r + 1] = indices[r]
-                r -= 1
-            indices[r + 1] = value
+    chunks = (n + CHUNK - 1) // CHUNK
+    for chunk in numba.prange(chunks):
+        row = np.empty(longest + 1, dtype=np.int32)
+        for q in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            x, y, z = ordered[q, 0], ordered[q, 1], ordered[q, 2]
+            k = 0
+            for s in range(runs.shape[0]):
+                middle = cells[q] + runs[s]
+                for p in range(starts[middle - reach], starts[middle + reach + 1]):
+                    row[k] = order[p]
+                    k += (p != q) & _within(ordered, p, x, y, z, radius_squared)
+            # Insertion sort of the short row keeps the CSR canonical and deterministic;
+            # rows of particles in cell order (``cell_order``) arrive almost sorted.
+            for r in range(1, k):
+                value = row[r]
+                t = r - 1
+                while t >= 0 and row[t] > value:
+                    row[t + 1] = row[t]
+                    t -= 1
+                row[t + 1] = value
+            begin = offsets[order[q]]
+            indices[begin : begin + k] = row[:k]
     return indices
 
 

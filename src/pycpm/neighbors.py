@@ -46,15 +46,22 @@ class NeighbourList:
         return np.repeat(np.arange(self.n_particles), self.counts())
 
 
+# Cells per influence radius of the search grid: a cell of r_e / 2 and runs of five cells
+# scan 15.6 r_e^3 (3D) for the 4.2 r_e^3 of the sphere, against 27 r_e^3 with cells of r_e.
+SUBDIVISION = 2
+
+
 @dataclass(frozen=True)
 class _CellGrid:
-    cells: np.ndarray
-    order: np.ndarray
-    starts: np.ndarray
-    stencil: np.ndarray
+    order: np.ndarray  # The particles sorted by cell (stable)
+    starts: np.ndarray  # Where each cell's particles begin in that order
+    cells: np.ndarray  # The cell of each particle in that order
+    ordered: np.ndarray  # Their positions, padded to three columns
+    runs: np.ndarray  # Middle cells, relative, of the runs along the last axis that the search scans
+    reach: int  # Cells each side of a particle's cell that the search scans
 
 
-def _cell_grid(positions: np.ndarray, cell_size: float) -> _CellGrid:
+def _cell_grid(positions: np.ndarray, cell_size: float, reach: int) -> _CellGrid:
     if positions.ndim != 2 or positions.shape[1] not in (2, 3):
         raise ValueError(f"positions must have shape (n, 2) or (n, 3), got {positions.shape}")
     if not np.all(np.isfinite(positions)):
@@ -64,36 +71,42 @@ def _cell_grid(positions: np.ndarray, cell_size: float) -> _CellGrid:
     dim = positions.shape[1]
     lower = positions.min(axis=0) if len(positions) else np.zeros(dim)
     upper = positions.max(axis=0) if len(positions) else np.zeros(dim)
-    # One padding cell on each side, so the 3^d stencil never leaves the grid.
-    shape = np.floor((upper - lower) / cell_size).astype(np.int64) + 3
+    # Padding of ``reach`` cells on each side, so the stencil never leaves the grid.
+    shape = np.floor((upper - lower) / cell_size).astype(np.int64) + 1 + 2 * reach
     strides = np.ones(dim, dtype=np.int64)
     for a in range(dim - 2, -1, -1):
         strides[a] = strides[a + 1] * shape[a + 1]
-    n_cells = int(np.prod(shape))
-    cells = kernels.cell_of_particles(positions, lower, float(cell_size), strides)
-    order, starts = kernels.counting_sort(cells, n_cells)
-    stencil = np.array(
-        sorted(int(np.dot(s, strides)) for s in product((-1, 0, 1), repeat=dim)),
+    cells = kernels.cell_of_particles(positions, lower, float(cell_size), reach, strides)
+    order, starts = kernels.counting_sort(cells, int(np.prod(shape)))
+    ordered = np.zeros((len(positions), 3))
+    ordered[:, :dim] = positions[order]
+    offsets = range(-reach, reach + 1)
+    runs = np.array(
+        sorted(int(np.dot(s, strides[:-1])) for s in product(offsets, repeat=dim - 1)),
         dtype=np.int64,
     )
-    return _CellGrid(cells, order, starts, stencil)
+    return _CellGrid(order, starts, cells[order], ordered, runs, reach)
 
 
 def find_neighbours(positions: np.ndarray, influence_radius: float) -> NeighbourList:
-    """All pairs closer than or at ``influence_radius``, by a cell list of that cell size."""
+    """All pairs closer than or at ``influence_radius``, by a cell list of a fraction of it."""
     positions = np.ascontiguousarray(positions, dtype=np.float64)
-    grid = _cell_grid(positions, influence_radius)
+    grid = _cell_grid(positions, influence_radius / SUBDIVISION, SUBDIVISION)
     radius_squared = float(influence_radius) ** 2
-    counts = kernels.count_neighbours(positions, grid.cells, grid.order, grid.starts, grid.stencil, radius_squared)
+    arguments = (grid.ordered, grid.cells, grid.starts, grid.runs, grid.reach, radius_squared)
+    counts = np.empty(len(positions), dtype=np.int64)
+    counts[grid.order] = kernels.count_neighbours(*arguments)
     offsets = np.zeros(len(positions) + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
+    longest = int(counts.max()) if len(counts) else 0
     indices = kernels.fill_neighbours(
-        positions, grid.cells, grid.order, grid.starts, grid.stencil, radius_squared, offsets
+        grid.ordered, grid.cells, grid.order, grid.starts, grid.runs, grid.reach, radius_squared, offsets, longest
     )
     return NeighbourList(offsets, indices, float(influence_radius))
 
 
-def cell_order(positions: np.ndarray, cell_size: float) -> np.ndarray:
-    """A permutation that sorts particles by cell, for memory locality of later kernels."""
+def cell_order(positions: np.ndarray, influence_radius: float) -> np.ndarray:
+    """A permutation that sorts particles by the search's cells, for memory locality of later
+    kernels; the search's rows of particles in this order come out (almost) sorted."""
     positions = np.ascontiguousarray(positions, dtype=np.float64)
-    return _cell_grid(positions, cell_size).order
+    return _cell_grid(positions, influence_radius / SUBDIVISION, SUBDIVISION).order
