@@ -37,3 +37,33 @@ def test_a_step_reuses_the_memory_the_last_step_freed():
     # Measured: 91 page faults a step with the heap kept against 1381 without.
     kept, default = faults_per_step("on"), faults_per_step("off")
     assert kept < 0.25 * default, (kept, default)
+
+
+#: Page faults of filling a 64 MB array (16,384 pages of 4 kB) inside a Numba kernel after one as
+#: large was freed. (NumPy itself asks for huge pages for its large arrays; Numba does not.)
+LARGE_ARRAY_FAULTS = """
+import resource, sys
+import numba
+import numpy as np
+from pycpm.parallel import keep_freed_memory
+if sys.argv[1] == "on":
+    keep_freed_memory()
+@numba.njit
+def fill(n):
+    return np.ones(n)[-1]
+fill(2**23)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+fill(2**23)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's heap settings")
+def test_arrays_above_the_mmap_threshold_reuse_freed_memory_too():
+    def faults(mode):
+        command = [sys.executable, "-c", LARGE_ARRAY_FAULTS, mode]
+        return int(subprocess.run(command, capture_output=True, text=True, check=True, timeout=120).stdout.split()[-1])
+
+    kept, default = faults("on"), faults("off")
+    assert default > 10_000, default  # glibc maps it afresh: one fault a page
+    assert kept < 0.05 * default, (kept, default)

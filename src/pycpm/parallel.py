@@ -47,6 +47,7 @@ def keep_blas_single_threaded() -> None:
 #: glibc's mallopt parameters (malloc.h) and the largest mmap threshold it accepts on 64-bit systems.
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
+_M_MMAP_MAX = -4
 _LARGEST_MMAP_THRESHOLD = 32 * 1024 * 1024
 
 
@@ -58,7 +59,12 @@ def keep_freed_memory() -> None:
     (tens of MB at 10^5 particles) are faulted in and zeroed by the kernel page by page again:
     on the 2D dam break at 2x10^5 particles, one thread, that cost 1552 page faults and 0.039 s
     of system time a step (0.8 s); with the heap kept 88 and 0.016 s. Arrays up to 32 MB then
-    come from the heap, and the heap is not trimmed.
+    come from the heap, and the heap is not trimmed. Larger ones (the 3D per-pair gradient is
+    68 MB at 10^5 particles) glibc maps whatever the threshold, unless mapping is switched off
+    (M_MMAP_MAX = 0): the 3D dam break at 10^5 particles, one thread, took 16,600 page faults
+    and 0.041 s of system time a step with the threshold alone, 266 and 0.003 s with mapping
+    off; the 2D one at 4x10^5, 20,438 and 0.075 s against 2 and 0.000 s. Peak memory was the
+    same (571 / 573 MB, 942 / 940 MB).
     """
     if not sys.platform.startswith("linux"):
         return
@@ -69,4 +75,5 @@ def keep_freed_memory() -> None:
     if not hasattr(libc, "mallopt"):  # Not glibc (e.g. musl)
         return
     libc.mallopt(_M_MMAP_THRESHOLD, _LARGEST_MMAP_THRESHOLD)
+    libc.mallopt(_M_MMAP_MAX, 0)
     libc.mallopt(_M_TRIM_THRESHOLD, 2**31 - 1)
