@@ -1,9 +1,16 @@
 """The process settings of pycpm.parallel."""
 
+import platform
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
+GLIBC = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+_HUGE_PAGES = Path("/sys/kernel/mm/transparent_hugepage/enabled")
+#: With transparent huge pages always on, a fresh 64 MB mapping takes some 32 faults, not 16,384.
+HUGE_PAGES_ALWAYS = _HUGE_PAGES.exists() and "[always]" in _HUGE_PAGES.read_text()
 
 #: Page faults a dam-break step (5624 particles) takes after three steps, the heap kept
 #: (``on``) or glibc's default in place (``off``: keep_freed_memory made a no-op).
@@ -32,7 +39,7 @@ def faults_per_step(mode: str) -> float:
     return float(result.stdout.split()[-1])
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's heap settings")
+@pytest.mark.skipif(not GLIBC, reason="glibc's heap settings")
 def test_a_step_reuses_the_memory_the_last_step_freed():
     # Measured: 91 page faults a step with the heap kept against 1381 without.
     kept, default = faults_per_step("on"), faults_per_step("off")
@@ -58,7 +65,7 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's heap settings")
+@pytest.mark.skipif(not GLIBC or HUGE_PAGES_ALWAYS, reason="glibc's heap settings, pages of 4 kB")
 def test_arrays_above_the_mmap_threshold_reuse_freed_memory_too():
     def faults(mode):
         command = [sys.executable, "-c", LARGE_ARRAY_FAULTS, mode]

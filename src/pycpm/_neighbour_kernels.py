@@ -74,7 +74,8 @@ def fill_neighbours(ordered, cells, order, starts, runs, reach, radius_squared, 
 
     A row is first gathered into a scratch of ``longest`` + 1 entries, the largest count
     plus one, writing every candidate and advancing only past those within the radius: no
-    branch on the distance test.
+    branch on the distance test. The rows fit ``offsets`` because both kernels test distances
+    with the same arithmetic (``_within``); keep it so.
     """
     n = ordered.shape[0]
     indices = np.empty(offsets[n], dtype=np.int32)

@@ -1,4 +1,4 @@
-"""Neighbour search: a cell (link) list of cell size r_e giving a CSR neighbour list.
+"""Neighbour search: a cell (link) list of cell size r_e / 2 giving a CSR neighbour list.
 
 Every particle-pair kernel of pycpm (density, Taylor coefficients, PPE assembly)
 reads the same list, so the PPE matrix has exactly its sparsity plus the diagonal.
@@ -61,17 +61,20 @@ class _CellGrid:
     reach: int  # Cells each side of a particle's cell that the search scans
 
 
+def _check_radius(influence_radius: float) -> None:
+    if not influence_radius > 0:
+        raise ValueError(f"influence radius must be positive, got {influence_radius}")
+
+
 def _cell_grid(positions: np.ndarray, cell_size: float, reach: int) -> _CellGrid:
     if positions.ndim != 2 or positions.shape[1] not in (2, 3):
         raise ValueError(f"positions must have shape (n, 2) or (n, 3), got {positions.shape}")
     if not np.all(np.isfinite(positions)):
         raise ValueError("positions contain NaN or inf")
-    if not cell_size > 0:
-        raise ValueError(f"cell size must be positive, got {cell_size}")
     dim = positions.shape[1]
     lower = positions.min(axis=0) if len(positions) else np.zeros(dim)
     upper = positions.max(axis=0) if len(positions) else np.zeros(dim)
-    # Padding of ``reach`` cells on each side, so the stencil never leaves the grid.
+    # Padding of ``reach`` cells on each side, so the runs never leave the grid.
     shape = np.floor((upper - lower) / cell_size).astype(np.int64) + 1 + 2 * reach
     strides = np.ones(dim, dtype=np.int64)
     for a in range(dim - 2, -1, -1):
@@ -91,6 +94,7 @@ def _cell_grid(positions: np.ndarray, cell_size: float, reach: int) -> _CellGrid
 def find_neighbours(positions: np.ndarray, influence_radius: float) -> NeighbourList:
     """All pairs closer than or at ``influence_radius``, by a cell list of a fraction of it."""
     positions = np.ascontiguousarray(positions, dtype=np.float64)
+    _check_radius(influence_radius)
     grid = _cell_grid(positions, influence_radius / SUBDIVISION, SUBDIVISION)
     radius_squared = float(influence_radius) ** 2
     arguments = (grid.ordered, grid.cells, grid.starts, grid.runs, grid.reach, radius_squared)
@@ -109,4 +113,5 @@ def cell_order(positions: np.ndarray, influence_radius: float) -> np.ndarray:
     """A permutation that sorts particles by the search's cells, for memory locality of later
     kernels; the search's rows of particles in this order come out (almost) sorted."""
     positions = np.ascontiguousarray(positions, dtype=np.float64)
+    _check_radius(influence_radius)
     return _cell_grid(positions, influence_radius / SUBDIVISION, SUBDIVISION).order

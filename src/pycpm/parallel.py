@@ -44,27 +44,25 @@ def keep_blas_single_threaded() -> None:
     ThreadpoolController().select(internal_api="openblas").limit(limits=1)
 
 
-#: glibc's mallopt parameters (malloc.h) and the largest mmap threshold it accepts on 64-bit systems.
+#: glibc's mallopt parameters (malloc.h).
 _M_TRIM_THRESHOLD = -1
-_M_MMAP_THRESHOLD = -3
 _M_MMAP_MAX = -4
-_LARGEST_MMAP_THRESHOLD = 32 * 1024 * 1024
 
 
 def keep_freed_memory() -> None:
     """Keep the memory of freed arrays in the heap for the next step's (glibc only; elsewhere nothing).
 
-    By default glibc maps allocations above its mmap threshold (128 kB, raised as larger blocks
-    are freed) afresh and trims freed heap back to the system, so each step's per-pair arrays
-    (tens of MB at 10^5 particles) are faulted in and zeroed by the kernel page by page again:
-    on the 2D dam break at 2x10^5 particles, one thread, that cost 1552 page faults and 0.039 s
-    of system time a step (0.8 s); with the heap kept 88 and 0.016 s. Arrays up to 32 MB then
-    come from the heap, and the heap is not trimmed. Larger ones (the 3D per-pair gradient is
-    68 MB at 10^5 particles) glibc maps whatever the threshold, unless mapping is switched off
-    (M_MMAP_MAX = 0): the 3D dam break at 10^5 particles, one thread, took 16,600 page faults
-    and 0.041 s of system time a step with the threshold alone, 266 and 0.003 s with mapping
-    off; the 2D one at 4x10^5, 20,438 and 0.075 s against 2 and 0.000 s. Peak memory was the
-    same (571 / 573 MB, 942 / 940 MB).
+    By default glibc maps allocations above its mmap threshold (128 kB, raised up to 32 MB as
+    larger blocks are freed) afresh and trims freed heap back to the system, so each step's
+    per-pair arrays (tens of MB at 10^5 particles) are faulted in and zeroed by the kernel page
+    by page again. With mapping switched off (M_MMAP_MAX = 0) and no trimming, every allocation
+    comes from the heap and reuses what the last step freed; the process keeps its largest heap
+    until it ends. Measured, one thread, page faults and system time a step: the 2D dam break at
+    2x10^5 particles 1552 and 0.039 s by default, 88 and 0.016 s with the threshold at 32 MB;
+    above it glibc maps whatever the threshold: the 3D dam break at 10^5 particles (its per-pair
+    gradient 68 MB) 16,600 and 0.041 s with the threshold at 32 MB, 266 and 0.003 s with mapping
+    off, the 2D one at 4x10^5 20,438 and 0.075 s against 2 and 0.000 s, peak memory the same
+    (571 / 573 MB, 942 / 940 MB).
     """
     if not sys.platform.startswith("linux"):
         return
@@ -74,6 +72,5 @@ def keep_freed_memory() -> None:
     libc = ctypes.CDLL(name)
     if not hasattr(libc, "mallopt"):  # Not glibc (e.g. musl)
         return
-    libc.mallopt(_M_MMAP_THRESHOLD, _LARGEST_MMAP_THRESHOLD)
     libc.mallopt(_M_MMAP_MAX, 0)
     libc.mallopt(_M_TRIM_THRESHOLD, 2**31 - 1)
