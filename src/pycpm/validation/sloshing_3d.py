@@ -26,8 +26,12 @@ period ahead of roll) the swirl fell short: 3.58 revolutions with roundness 0.36
 at the seed's L0 = 0.008 m (99,348 particles, 2.7 hours on both cores) -1.05 revolutions from 1 to 2
 s, then +0.93, +0.94, +0.72 a second and -1.12 from 5 to 6 s (2.63 revolutions counter-clockwise
 from t = 1.97 to 4.92 s, roundness 0.62; P1 and P2 peaked at 1.61 and 1.42 kPa at t = 5.19 s; 42,432
-fluid, 9806 s wall, 0.82 s a step, solver 0.34 s). The antiphase excitation has not been run at that
-resolution yet.
+fluid, 9806 s wall, 0.82 s a step, solver 0.34 s). With the antiphase excitation at L0 = 0.008 m (the
+full resolution, 2026-12-17, 12,000 steps, 7391 s on both cores, the first 50 minutes shared with
+one-thread measurements; 0.616 s a step, solver 0.183 s): PASS, 3.76 revolutions counter-clockwise
+(t = 1.00 to 4.59 s; 0.99, 0.98, 0.95, 0.78 and 0.89 a second from t = 1 s), roundness 0.53; after
+t = 4.7 s the angle falls back by more than a quarter turn once before 5.2 s and turns on to 4.83
+revolutions at 5.96 s; P1 and P2 peak at 1428 and 1589 Pa at t = 5.185 and 5.180 s.
 """
 
 import time
