@@ -32,9 +32,10 @@ print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 3)
 """
 
 
-def faults_per_step(mode: str) -> float:
+def faults(script: str, mode: str) -> float:
+    """The last number ``script`` prints, run in a fresh interpreter with ``mode`` as its argument."""
     result = subprocess.run(
-        [sys.executable, "-c", FAULTS_PER_STEP, mode], capture_output=True, text=True, check=True, timeout=300
+        [sys.executable, "-c", script, mode], capture_output=True, text=True, check=True, timeout=300
     )
     return float(result.stdout.split()[-1])
 
@@ -42,7 +43,7 @@ def faults_per_step(mode: str) -> float:
 @pytest.mark.skipif(not GLIBC, reason="glibc's heap settings")
 def test_a_step_reuses_the_memory_the_last_step_freed():
     # Measured: 91 page faults a step with the heap kept against 1381 without.
-    kept, default = faults_per_step("on"), faults_per_step("off")
+    kept, default = faults(FAULTS_PER_STEP, "on"), faults(FAULTS_PER_STEP, "off")
     assert kept < 0.25 * default, (kept, default)
 
 
@@ -67,10 +68,6 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 
 @pytest.mark.skipif(not GLIBC or HUGE_PAGES_ALWAYS, reason="glibc's heap settings, pages of 4 kB")
 def test_arrays_above_the_mmap_threshold_reuse_freed_memory_too():
-    def faults(mode):
-        command = [sys.executable, "-c", LARGE_ARRAY_FAULTS, mode]
-        return int(subprocess.run(command, capture_output=True, text=True, check=True, timeout=120).stdout.split()[-1])
-
-    kept, default = faults("on"), faults("off")
+    kept, default = faults(LARGE_ARRAY_FAULTS, "on"), faults(LARGE_ARRAY_FAULTS, "off")
     assert default > 10_000, default  # glibc maps it afresh: one fault a page
     assert kept < 0.05 * default, (kept, default)

@@ -11,7 +11,7 @@ quarter turn, and asks the path of (a, b) over that run to be round (a and b mor
 45 degrees out of phase), not a diagonal standing wave. Reported besides: the peak
 pressures at P1 and P2 and their times, the particle count and the seconds per step.
 
-Not in CI (its 210 s would bring CI, now 12 minutes, near a quarter of an hour). Measured at the
+Not in CI (210 s even at the coarse resolution; CI already takes 13-18 minutes). Measured at the
 coarse resolution (L0 = 0.02 m, 6 s, 3000 steps, 210 s wall, 2026-12-15) with the case's antiphase
 roll and pitch: 4.73 revolutions counter-clockwise (t = 1.00 to 5.77 s), 0.96-0.99 a second,
 roundness 0.58: PASS; demodulated at the forcing frequency period by period b lags a by 56, 109, 143
