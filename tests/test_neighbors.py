@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from pycpm._neighbour_kernels import bounds
 from pycpm.neighbors import cell_order, find_neighbours
 
 
@@ -88,6 +89,26 @@ def test_single_and_separate_particles():
     assert found.offsets.tolist() == [0, 0, 0]
 
 
-def test_rejects_nan_positions():
-    with pytest.raises(ValueError, match="NaN"):
-        find_neighbours(np.array([[0.0, np.nan], [1.0, 1.0]]), 0.1)
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_rejects_positions_that_are_not_finite(bad):
+    points = np.random.default_rng(1).uniform(0.0, 1.0, (20000, 2))  # Several blocks of the bounds kernel
+    points[17321, 1] = bad
+    with pytest.raises(ValueError, match="NaN or inf"):
+        find_neighbours(points, 0.1)
+
+
+def test_pair_flags_are_the_neighbours_flags():
+    points = np.random.default_rng(2).uniform(0.0, 1.0, (3000, 3))
+    found = find_neighbours(points, 0.1)
+    flag = np.random.default_rng(3).random(len(points)) < 0.3
+    np.testing.assert_array_equal(found.pair_flags(flag), flag[found.indices])
+
+
+@pytest.mark.parametrize("n", [0, 5, 50000])
+def test_bounds_are_numpys_min_and_max(n):
+    points = np.random.default_rng(n).normal(0.0, 1.0, (n, 3))
+    lower, upper, finite = bounds(points)
+    assert finite
+    if n:
+        np.testing.assert_array_equal(lower, points.min(axis=0))
+        np.testing.assert_array_equal(upper, points.max(axis=0))

@@ -75,3 +75,31 @@ def test_no_shift_on_or_next_to_the_free_surface():
     moved = shift(positions, inner, 1.0, near_surface)
     assert np.all(moved[near_surface] == 0.0)
     assert np.abs(moved[inner & ~near_surface]).max() > 1e-3 * SPACING
+
+
+def wendland_concentration(points, particles):
+    """C(x) = L0^2 sum_j W(|x - r_j|), Wendland C2 (2D) of support 2h, by brute force."""
+    q = np.linalg.norm(points[:, None, :] - particles[None, :, :], axis=2) / H
+    w = 7.0 / (4.0 * np.pi * H * H) * np.clip(1.0 - 0.5 * q, 0.0, None) ** 4 * (1.0 + 2.0 * q)
+    return SPACING**2 * w.sum(axis=1)
+
+
+def test_shift_is_minus_d_times_the_concentration_gradient():
+    """dr_i = -D grad C_i with D = A h U dt, grad C by central differences of C itself (not of the
+    kernel's formula for dW/dr), for the fluid away from the lattice's edges."""
+    _, positions, inner = perturbed_lattice(seed=5)
+    speed = speed_for(0.1)
+    moved = shift(positions, inner, speed)
+    probe = np.flatnonzero(inner)[::7]
+    step = 1e-6 * SPACING
+    gradient = np.empty((len(probe), 2))
+    for a in range(2):
+        offset = np.zeros(2)
+        offset[a] = step
+        gradient[:, a] = (
+            wendland_concentration(positions[probe] + offset, positions)
+            - wendland_concentration(positions[probe] - offset, positions)
+        ) / (2.0 * step)
+    expected = -2.0 * H * speed * DT * gradient
+    assert np.abs(expected).max() > 1e-4 * SPACING  # The lattice's noise gives a shift to measure
+    np.testing.assert_allclose(moved[probe], expected, rtol=0, atol=1e-6 * np.abs(expected).max())

@@ -1,9 +1,37 @@
 """Numba kernels of the cell (link) list behind :mod:`pycpm.neighbors`."""
 
+import math
+
 import numba
 import numpy as np
 
 CHUNK = 256  # Particles a thread takes at a time in the fill, with one scratch row
+
+
+@numba.njit(cache=True, parallel=True)
+def bounds(positions):
+    """Lower and upper corner of the positions' bounding box, and whether all are finite (NumPy's
+    min and max along the first axis of an (n, 2) array run on one thread, about 4 ms each at 10^5)."""
+    n, dim = positions.shape
+    blocks = max(1, min(64, n // 4096))
+    lower = np.full((blocks, dim), np.inf)
+    upper = np.full((blocks, dim), -np.inf)
+    finite = np.ones(blocks, dtype=np.bool_)
+    for b in numba.prange(blocks):
+        for i in range(b * n // blocks, (b + 1) * n // blocks):
+            for a in range(dim):
+                x = positions[i, a]
+                if not math.isfinite(x):
+                    finite[b] = False
+                lower[b, a] = min(lower[b, a], x)
+                upper[b, a] = max(upper[b, a], x)
+    low = np.zeros(dim)
+    high = np.zeros(dim)
+    if n > 0:
+        for a in range(dim):
+            low[a] = lower[:, a].min()
+            high[a] = upper[:, a].max()
+    return low, high, finite.all()
 
 
 @numba.njit(cache=True, parallel=True)
@@ -116,6 +144,17 @@ def count_flagged(offsets, indices, flag):
                 c += 1
         counts[i] = c
     return counts
+
+
+@numba.njit(cache=True, parallel=True)
+def pair_flags(offsets, indices, flag):
+    """Per pair, the flag of its neighbour."""
+    n = offsets.shape[0] - 1
+    flags = np.empty(indices.shape[0], dtype=np.bool_)
+    for i in numba.prange(n):
+        for p in range(offsets[i], offsets[i + 1]):
+            flags[p] = flag[indices[p]]
+    return flags
 
 
 @numba.njit(cache=True, inline="always")

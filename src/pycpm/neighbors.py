@@ -40,6 +40,10 @@ class NeighbourList:
         """Per particle, how many of its neighbours have ``flag`` set."""
         return kernels.count_flagged(self.offsets, self.indices, np.ascontiguousarray(flag, dtype=np.bool_))
 
+    def pair_flags(self, flag: np.ndarray) -> np.ndarray:
+        """Per pair, the ``flag`` of its neighbour (``flag[indices]``, on all threads)."""
+        return kernels.pair_flags(self.offsets, self.indices, np.ascontiguousarray(flag, dtype=np.bool_))
+
     @cached_property
     def owner(self) -> np.ndarray:
         """Index of the particle that owns each pair (the row index, per pair), computed once."""
@@ -69,11 +73,10 @@ def _check_radius(influence_radius: float) -> None:
 def _cell_grid(positions: np.ndarray, cell_size: float, reach: int) -> _CellGrid:
     if positions.ndim != 2 or positions.shape[1] not in (2, 3):
         raise ValueError(f"positions must have shape (n, 2) or (n, 3), got {positions.shape}")
-    if not np.all(np.isfinite(positions)):
+    lower, upper, finite = kernels.bounds(positions)
+    if not finite:
         raise ValueError("positions contain NaN or inf")
     dim = positions.shape[1]
-    lower = positions.min(axis=0) if len(positions) else np.zeros(dim)
-    upper = positions.max(axis=0) if len(positions) else np.zeros(dim)
     # Padding of ``reach`` cells on each side, so the runs never leave the grid.
     shape = np.floor((upper - lower) / cell_size).astype(np.int64) + 1 + 2 * reach
     strides = np.ones(dim, dtype=np.int64)

@@ -41,11 +41,11 @@ def predict(positions, velocities, is_fluid, viscosity, viscous, gravity, dt, ve
 
 
 @numba.njit(cache=True, parallel=True)
-def add_scaled(target, is_fluid, factor, values):
-    """target_i += factor values_i for the fluid particles, in place (Eq. 11: v = v* - dt grad(p)/rho)."""
+def add_scaled(target, selected, factor, values):
+    """target_i += factor values_i for the ``selected`` particles, in place (Eq. 11: v = v* - dt grad(p)/rho)."""
     n, dim = target.shape
     for i in numba.prange(n):
-        if is_fluid[i]:
+        if selected[i]:
             for a in range(dim):
                 target[i, a] += factor * values[i, a]
 
@@ -200,30 +200,38 @@ def shifting(positions, speed, is_fluid, near_surface, offsets, indices, spacing
     shift = np.zeros((n, dim))
     h = 0.5 * radius
     norm = 7.0 / (4.0 * math.pi * h * h) if dim == 2 else 21.0 / (16.0 * math.pi * h**3)
-    volume = spacing**dim
+    # grad_i W_ij = W'(r) (r_i - r_j) / r with W'(r) / r = -5 norm (1 - q/2)^3 / h^2 (q = r / h): no
+    # division by r, and the pair at r = 0 adds nothing. grad C_i = L0^d sum_j grad_i W_ij.
+    pair_factor = 5.0 * norm * spacing**dim / (h * h)
+    limit = radius * radius
     for i in numba.prange(n):
         if not is_fluid[i] or near_surface[i]:
             continue
-        for p in range(offsets[i], offsets[i + 1]):  # grad C_i, gathered in shift[i] (no array per particle)
+        x, y = positions[i, 0], positions[i, 1]
+        z = positions[i, 2] if dim == 3 else 0.0
+        g0 = g1 = g2 = 0.0  # grad C_i / pair_factor, in scalars (no array per particle)
+        for p in range(offsets[i], offsets[i + 1]):
             j = indices[p]
-            r = math.sqrt(squared_distance(positions, i, j))
-            if r == 0.0 or r >= radius:
+            d0 = x - positions[j, 0]
+            d1 = y - positions[j, 1]
+            d2 = z - positions[j, 2] if dim == 3 else 0.0
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 >= limit:
                 continue
-            q = r / h
-            slope = norm * (-5.0 * q * (1.0 - 0.5 * q) ** 3) / h  # dW/dr
-            for a in range(dim):
-                shift[i, a] -= volume * slope * (positions[j, a] - positions[i, a]) / r  # grad_i W_ij
-        scale = -min(coefficient * h * speed * dt, SHIFTING_DIFFUSION * h * h)
-        for a in range(dim):
-            shift[i, a] *= scale
-        # No particle moves more than a fifth of a spacing in one step.
-        length = 0.0
-        for a in range(dim):
-            length += shift[i, a] * shift[i, a]
-        length = math.sqrt(length)
+            s = 1.0 - 0.5 * math.sqrt(r2) / h
+            f = s * s * s
+            g0 -= f * d0
+            g1 -= f * d1
+            g2 -= f * d2
+        # dr_i = -D grad C_i, capped so that no particle moves more than a fifth of a spacing in one step.
+        scale = -min(coefficient * h * speed * dt, SHIFTING_DIFFUSION * h * h) * pair_factor
+        length = abs(scale) * math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
         if length > 0.2 * spacing:
-            for a in range(dim):
-                shift[i, a] *= 0.2 * spacing / length
+            scale *= 0.2 * spacing / length
+        shift[i, 0] = scale * g0
+        shift[i, 1] = scale * g1
+        if dim == 3:
+            shift[i, 2] = scale * g2
     return shift
 
 

@@ -10,12 +10,13 @@ DUMMY = 2
 
 
 @numba.njit(cache=True, parallel=True)
-def wet_flags(positions, offsets, indices, kind, surface, nearest_wall, down):
+def wet_flags(positions, offsets, indices, kind, surface, nearest_wall, gravity):
     """Wet flag of wall and dummy particles; fluid particles are always wet.
 
-    A wall particle is wet when a fluid neighbour is not below it (along ``down``,
-    the unit effective gravity at the wall particle), or when its nearest fluid
-    neighbour is not on the free surface. A dummy is wet when its wall particle is.
+    A wall particle is wet when a fluid neighbour is not below it (along ``gravity``,
+    the effective gravity at the wall particle: only its direction counts, and with none
+    every neighbour is level), or when its nearest fluid neighbour is not on the free
+    surface. A dummy is wet when its wall particle is.
     """
     n, dim = positions.shape
     wet = np.zeros(n, dtype=np.bool_)
@@ -33,7 +34,7 @@ def wet_flags(positions, offsets, indices, kind, surface, nearest_wall, down):
             r2 = 0.0
             for a in range(dim):
                 d = positions[j, a] - positions[i, a]
-                depth += d * down[i, a]
+                depth += d * gravity[i, a]
                 r2 += d * d
             if depth <= 0.0:
                 wet[i] = True

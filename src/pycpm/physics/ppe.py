@@ -54,9 +54,11 @@ def assemble(
     row_of = np.full(len(role), -1, dtype=np.int64)
     row_of[particle_of_row] = np.arange(len(particle_of_row))
     lengths = kernels.row_lengths(neighbours.offsets, neighbours.indices, include, role, particle_of_row)
-    indptr = np.zeros(len(particle_of_row) + 1, dtype=np.int64)
+    # SciPy's own index type: with int64 indices that fit in int32 it scans and copies them to int32.
+    index = np.int32 if neighbours.n_pairs + len(role) <= np.iinfo(np.int32).max else np.int64
+    indptr = np.zeros(len(particle_of_row) + 1, dtype=index)
     np.cumsum(lengths, out=indptr[1:])
-    columns = np.empty(indptr[-1], dtype=np.int64)
+    columns = np.empty(indptr[-1], dtype=index)
     values = np.empty(indptr[-1])
     rhs = np.empty(len(particle_of_row))
     kernels.fill_rows(

@@ -235,7 +235,7 @@ class TimeStepper:
         fluid_neighbours = neighbours.count_flagged(fluid)
         held = self._held(predicted, surface, interface, air, solid, fluid_neighbours)
         wet = wet_particles(predicted, neighbours, p.kind, surface, p.nearest_wall, effective_gravity)
-        include = wet[neighbours.indices]
+        include = neighbours.pair_flags(wet)
         # Surface particles and those with one in their support (r_e = 2.1 L0).
         near_surface = surface | (neighbours.count_flagged(surface) > 0)
 
@@ -251,7 +251,7 @@ class TimeStepper:
         # uniform gravity shift towards a wall is imposed by the dummies (design.md §6, finding 3).
         density = p.mass * weight_sums(predicted, neighbours, air, start=start, solid=solid)
         flow = predicted_velocity.copy()
-        flow[solid] = predicted_velocity[solid] + dt * effective_gravity[solid]
+        kernels.add_scaled(flow, solid, dt, effective_gravity)
         flow_divergence = divergence(coefficients, neighbours, flow)
         weights = pair_weights(neighbours, pair_density, layer)
         source, density_source = self._sources(flow_divergence, density, pair_density, near_surface | interface, dt)

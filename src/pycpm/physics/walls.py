@@ -23,9 +23,9 @@ def wet_particles(
     effective_gravity: np.ndarray,
 ) -> np.ndarray:
     """Per-particle wet flag: fluid always; wall and dummy particles as in the module docstring."""
-    magnitude = np.linalg.norm(effective_gravity, axis=1, keepdims=True)
-    down = np.divide(effective_gravity, magnitude, out=np.zeros_like(effective_gravity), where=magnitude > 0)
-    return kernels.wet_flags(positions, neighbours.offsets, neighbours.indices, kind, surface, nearest_wall, down)
+    return kernels.wet_flags(
+        positions, neighbours.offsets, neighbours.indices, kind, surface, nearest_wall, effective_gravity
+    )
 
 
 def dummy_heads(
