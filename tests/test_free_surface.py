@@ -8,7 +8,8 @@ from pycpm.case.builder import build_particles
 from pycpm.neighbors import find_neighbours
 from pycpm.operators import influence_radius
 from pycpm.particles import Kind
-from pycpm.physics.free_surface import detect_free_surface
+from pycpm.physics._free_surface_kernels import SOLID_REACH
+from pycpm.physics.free_surface import _DIRECTIONS, detect_free_surface, lattice_neighbours
 
 SPACING = 0.01
 
@@ -107,3 +108,68 @@ def test_particle_among_surface_particles_only_is_on_the_free_surface():
     neighbours = find_neighbours(positions, influence_radius(SPACING))
     surface = detect_free_surface(positions, neighbours, kind, np.zeros_like(positions), SPACING)
     assert surface.all()
+
+
+def _void_test(positions, kind, normal, i, direction, within):
+    """The void test of free_surface.py for particle i and one unit direction, written out."""
+    probe = SPACING
+    centre = positions[i] + probe * direction
+    others = within[within != i]
+    distance = np.linalg.norm(positions[others] - centre, axis=1)
+    fluid = kind[others] == Kind.FLUID
+    if np.any(fluid & (distance < probe)) or np.any(~fluid & (distance < SOLID_REACH * probe)):
+        return False
+    walls = kind[others] == Kind.WALL
+    if not walls.any():
+        return True
+    w = others[walls][np.argmin(distance[walls])]
+    return np.dot(centre - positions[w], normal[w]) <= -0.5 * probe
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_flags_match_the_void_test_written_out_on_a_disordered_fluid(dim):
+    """Perturbed water with a fifth of its particles removed, on a floor and beside walls: each flag
+    as the rule of free_surface.py gives it, evaluated ball by ball for every direction."""
+    width = [0.2, 0.05][: dim - 1]
+    particles = build_particles(
+        _case(
+            dim,
+            [{"fluid": "water", "box": [[0.0] * dim, width + [0.06]]}],
+            [{"name": "tank", "box": [[0.0] * dim, width + [0.1]], "open": ["top"]}],
+        )
+    )
+    rng = np.random.default_rng(7)
+    fluid = particles.kind == Kind.FLUID
+    kept = ~fluid | (rng.uniform(size=len(particles)) > 0.2)
+    particles = particles.select(kept)
+    fluid = particles.kind == Kind.FLUID
+    positions = particles.position.copy()
+    positions[fluid] += rng.uniform(-0.25, 0.25, (fluid.sum(), dim)) * SPACING
+    kind, normal = particles.kind, particles.normal
+    radius = influence_radius(SPACING)
+    neighbours = find_neighbours(positions, radius)
+    surface = detect_free_surface(positions, neighbours, kind, normal, SPACING)
+
+    expected = np.zeros(len(positions), bool)
+    directions = _DIRECTIONS[dim]
+    for i in np.flatnonzero(fluid):
+        within = np.flatnonzero(np.linalg.norm(positions - positions[i], axis=1) < radius)
+        within = within[within != i]
+        fluid_within = within[kind[within] == Kind.FLUID]
+        if len(fluid_within) < dim + 1 or len(within) < lattice_neighbours(dim, radius / SPACING) // 2:
+            expected[i] = True
+            continue
+        offsets = positions[fluid_within] - positions[i]
+        weight = 1.0 - np.sum(offsets**2, axis=1) / radius**2
+        outward = -np.sum(weight[:, None] * offsets, axis=0)
+        tried = list(directions)
+        if np.linalg.norm(outward) > 0:
+            tried.insert(0, outward / np.linalg.norm(outward))
+        expected[i] = any(_void_test(positions, kind, normal, i, d, within) for d in tried)
+    interior = fluid & ~expected
+    for i in np.flatnonzero(interior):
+        within = np.flatnonzero(np.linalg.norm(positions - positions[i], axis=1) < radius)
+        if not np.any(interior[within[within != i]]):
+            expected[i] = True
+    assert expected.sum() > 0.1 * fluid.sum()  # Holes and the top: many surface particles to get right
+    assert np.array_equal(surface, expected)

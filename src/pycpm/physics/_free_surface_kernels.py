@@ -53,6 +53,51 @@ def _void_at(positions, offsets, indices, kind, normal, i, e0, e1, e2, probe):
     return True
 
 
+#: The first sweep of _fluid_blocked takes the fluid neighbours within this distance (in units of
+#: the probe radius): a neighbour at r blocks the directions within arccos(r / 2P) of its own,
+#: 60 degrees at r = P, so the four (2D) or six (3D) nearest of a lattice block them all.
+NEAR = 1.25
+
+
+@numba.njit(cache=True, inline="always")
+def _fluid_blocked(positions, offsets, indices, kind, directions, i, o0, o1, o2, probe):
+    """Bit 0 for the outward direction (o0, o1, o2), bit k + 1 for ``directions[k]``: set where the
+    ball of _void_at in that direction holds a fluid particle.
+
+    The ball of radius P centred P d from particle i holds j exactly when |r_ij - P d|^2 < P^2,
+    i.e. |r_ij|^2 < 2 P r_ij.d: one dot product a direction. The neighbours nearer than NEAR P
+    are swept first and the rest only if a ball is still empty, so that in the interior (nearly
+    all the fluid) about 4 (2D) or 6 (3D) neighbours are tested against every direction. Tested
+    one direction at a time, each over the whole neighbourhood, the interior took 13 (2D) or
+    27 (3D) passes.
+    """
+    dim = positions.shape[1]
+    full = (1 << (directions.shape[0] + 1)) - 1
+    blocked = 0
+    twice = 2.0 * probe
+    near = NEAR * NEAR * probe * probe
+    for sweep in range(2):
+        for p in range(offsets[i], offsets[i + 1]):
+            j = indices[p]
+            if kind[j] != FLUID:
+                continue
+            d0 = positions[j, 0] - positions[i, 0]
+            d1 = positions[j, 1] - positions[i, 1]
+            d2 = positions[j, 2] - positions[i, 2] if dim == 3 else 0.0
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if (r2 < near) != (sweep == 0):
+                continue
+            if r2 < twice * (d0 * o0 + d1 * o1 + d2 * o2):
+                blocked |= 1
+            for k in range(directions.shape[0]):
+                e2 = directions[k, 2] if dim == 3 else 0.0
+                if r2 < twice * (d0 * directions[k, 0] + d1 * directions[k, 1] + d2 * e2):
+                    blocked |= 1 << (k + 1)
+            if blocked == full:
+                return blocked
+    return blocked
+
+
 @numba.njit(cache=True, parallel=True)
 def surface_flags(
     positions, offsets, indices, kind, normal, directions, probe, radius, min_fluid_neighbours, min_neighbours
@@ -80,12 +125,19 @@ def surface_flags(
             flags[i] = True
             continue
         length = np.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
-        if length > 0.0 and _void_at(
-            positions, offsets, indices, kind, normal, i, o0 / length, o1 / length, o2 / length, probe
-        ):
+        if length > 0.0:
+            o0, o1, o2 = o0 / length, o1 / length, o2 / length
+        blocked = _fluid_blocked(positions, offsets, indices, kind, directions, i, o0, o1, o2, probe)
+        if length == 0.0:
+            blocked |= 1  # No outward direction to test
+        if blocked == (1 << (directions.shape[0] + 1)) - 1:
+            continue  # Every ball holds fluid: interior, whatever the walls
+        if not blocked & 1 and _void_at(positions, offsets, indices, kind, normal, i, o0, o1, o2, probe):
             flags[i] = True
             continue
         for k in range(directions.shape[0]):
+            if blocked & (1 << (k + 1)):
+                continue
             e2 = directions[k, 2] if dim == 3 else 0.0
             if _void_at(positions, offsets, indices, kind, normal, i, directions[k, 0], directions[k, 1], e2, probe):
                 flags[i] = True
