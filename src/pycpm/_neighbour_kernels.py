@@ -65,6 +65,20 @@ def counting_sort(cells, n_cells):
     return order, starts
 
 
+@numba.njit(cache=True, parallel=True)
+def gather_sorted(positions, cells, order):
+    """Positions in the cell ``order``, padded to three columns (z = 0 in 2D), and their cells."""
+    n, dim = positions.shape
+    ordered = np.zeros((n, 3))
+    sorted_cells = np.empty(n, dtype=cells.dtype)
+    for p in numba.prange(n):
+        i = order[p]
+        for a in range(dim):
+            ordered[p, a] = positions[i, a]
+        sorted_cells[p] = cells[i]
+    return ordered, sorted_cells
+
+
 @numba.njit(cache=True, inline="always")
 def _within(ordered, p, x, y, z, radius_squared):
     dx = ordered[p, 0] - x

@@ -84,14 +84,13 @@ def _cell_grid(positions: np.ndarray, cell_size: float, reach: int) -> _CellGrid
         strides[a] = strides[a + 1] * shape[a + 1]
     cells = kernels.cell_of_particles(positions, lower, float(cell_size), reach, strides)
     order, starts = kernels.counting_sort(cells, int(np.prod(shape)))
-    ordered = np.zeros((len(positions), 3))
-    ordered[:, :dim] = positions[order]
+    ordered, sorted_cells = kernels.gather_sorted(positions, cells, order)
     offsets = range(-reach, reach + 1)
     runs = np.array(
         sorted(int(np.dot(s, strides[:-1])) for s in product(offsets, repeat=dim - 1)),
         dtype=np.int64,
     )
-    return _CellGrid(order, starts, cells[order], ordered, runs, reach)
+    return _CellGrid(order, starts, sorted_cells, ordered, runs, reach)
 
 
 def find_neighbours(positions: np.ndarray, influence_radius: float) -> NeighbourList:

@@ -266,8 +266,11 @@ def _coefficients(positions, offsets, indices, include, max_order, spacing, radi
         for i in range(t * chunk, min(n, (t + 1) * chunk)):
             if limited and max_order[i] == 0:
                 continue
-            # Moment matrix M_i = sum_j w_j^2 P_j P_j^T (scaled by L0 for conditioning).
-            moment[:, :] = 0.0
+            # Moment matrix M_i = sum_j w_j^2 P_j P_j^T (scaled by L0 for conditioning). Zeroed in loops:
+            # a slice assignment cost about 35 ns a particle more.
+            for a in range(terms):
+                for b in range(a + 1):
+                    moment[a, b] = 0.0
             used = 0
             for p in range(offsets[i], offsets[i + 1]):
                 if masked and not include[p]:
