@@ -60,9 +60,10 @@ NEAR = 1.25
 
 
 @numba.njit(cache=True, inline="always")
-def _fluid_blocked(positions, offsets, indices, kind, directions, i, o0, o1, o2, probe):
-    """Bit 0 for the outward direction (o0, o1, o2), bit k + 1 for ``directions[k]``: set where the
-    ball of _void_at in that direction holds a fluid particle.
+def _fluid_blocked(positions, offsets, indices, kind, directions, i, o0, o1, o2, probe, blocked, full):
+    """Bit 0 for the outward direction (o0, o1, o2), bit k + 1 for ``directions[k]``: set, on top of
+    ``blocked``, where the ball of _void_at in that direction holds a fluid particle; ``full`` has
+    every bit set.
 
     The ball of radius P centred P d from particle i holds j exactly when |r_ij - P d|^2 < P^2,
     i.e. |r_ij|^2 < 2 P r_ij.d: one dot product a direction. The neighbours nearer than NEAR P
@@ -72,8 +73,6 @@ def _fluid_blocked(positions, offsets, indices, kind, directions, i, o0, o1, o2,
     27 (3D) passes.
     """
     dim = positions.shape[1]
-    full = (1 << (directions.shape[0] + 1)) - 1
-    blocked = 0
     twice = 2.0 * probe
     near = NEAR * NEAR * probe * probe
     for sweep in range(2):
@@ -105,6 +104,7 @@ def surface_flags(
     """Free-surface flag of each fluid particle by the void test (see free_surface.py)."""
     n, dim = positions.shape
     flags = np.zeros(n, dtype=np.bool_)
+    full = (1 << (directions.shape[0] + 1)) - 1  # Bit 0: the outward direction; bit k + 1: directions[k]
     for i in numba.prange(n):
         if kind[i] != FLUID:
             continue
@@ -127,10 +127,9 @@ def surface_flags(
         length = np.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
         if length > 0.0:
             o0, o1, o2 = o0 / length, o1 / length, o2 / length
-        blocked = _fluid_blocked(positions, offsets, indices, kind, directions, i, o0, o1, o2, probe)
-        if length == 0.0:
-            blocked |= 1  # No outward direction to test
-        if blocked == (1 << (directions.shape[0] + 1)) - 1:
+        no_outward = 0 if length > 0.0 else 1  # No outward direction to test: its bit is set from the start
+        blocked = _fluid_blocked(positions, offsets, indices, kind, directions, i, o0, o1, o2, probe, no_outward, full)
+        if blocked == full:
             continue  # Every ball holds fluid: interior, whatever the walls
         if not blocked & 1 and _void_at(positions, offsets, indices, kind, normal, i, o0, o1, o2, probe):
             flags[i] = True
