@@ -78,9 +78,22 @@ def test_a_void_inside_a_pocket_is_not_at_atmospheric_pressure():
     assert np.linalg.norm(particles.velocity[fluid], axis=1).max() < 0.1
 
 
-def test_an_open_top_over_air_is_held_at_atmospheric_pressure():
-    # Air filling an open tank to the top of its walls, over water: the air's top layer vents to p_atm,
-    # so the water below carries atmospheric pressure plus its own head.
+OPEN_BOX = {"name": "tank", "box": [[0.0, 0.0], [0.4, 0.3]], "open": ["top"]}
+#: The same tank as one line with a lid over its first 0.1 m: the lid's dummies stand 2 L0 above the walls' top.
+LIDDED_LINE = {"name": "tank", "polyline": [[0.1, 0.3], [0.0, 0.3], [0.0, 0.0], [0.4, 0.0], [0.4, 0.3]]}
+
+
+@pytest.mark.parametrize(
+    ("wall", "air_top"),
+    [(OPEN_BOX, 0.3), (OPEN_BOX, 0.25), (LIDDED_LINE, 0.3)],
+    ids=["box-to-the-top", "box-below-the-top", "lidded-line-to-the-top"],
+)
+def test_air_open_to_the_atmosphere_vents_at_atmospheric_pressure(wall, air_top):
+    # Air over water in an open tank: the air's top layer borders the open space, so it takes p_atm and the
+    # air below it carries only its own head (rho_a g h = 0.6 Pa here). The earlier rule, held unless within
+    # 1.5 L0 of the highest wall or dummy particle, held the top layer of air below the walls' top, and a
+    # lid's dummies put that top 2 L0 above the walls: with no atmospheric row left the air's level drifted
+    # (-1.8 kPa in the open leg of a U-tube whose other leg is closed).
     case = validate_case(
         {
             "name": "open-air",
@@ -94,9 +107,9 @@ def test_an_open_top_over_air_is_held_at_atmospheric_pressure():
             },
             "regions": [
                 {"fluid": "water", "box": [[0.0, 0.0], [0.4, 0.2]]},
-                {"fluid": "air", "box": [[0.0, 0.2], [0.4, 0.3]]},
+                {"fluid": "air", "box": [[0.0, 0.2], [0.4, air_top]]},
             ],
-            "walls": [{"name": "tank", "box": [[0.0, 0.0], [0.4, 0.3]], "open": ["top"]}],
+            "walls": [wall],
         }
     )
     particles = build_particles(case)
@@ -105,6 +118,22 @@ def test_an_open_top_over_air_is_held_at_atmospheric_pressure():
         stepper.step(1e-3)
     air_particles = (particles.kind == Kind.FLUID) & (particles.fluid == 1)
     top = air_particles & stepper.diagnostics.surface
-    assert top.sum() >= 15  # The top layer of the air
+    assert top.sum() >= 10  # The top layer of the air
     np.testing.assert_allclose(particles.pressure[top], P_ATM, atol=1e-9)
     assert np.abs(particles.pressure[air_particles] - P_ATM).max() < 2.0
+
+
+def test_vented_tells_a_closed_void_from_open_space():
+    # A ring of particles 1.5 L0 apart around an empty disc, inside an open square lattice: the disc is closed
+    # (its particles border no open space), the lattice's outer rows are open.
+    spacing = 0.01
+    grid = np.stack(np.meshgrid(np.arange(21), np.arange(21), indexing="ij"), -1).reshape(-1, 2) * spacing
+    centre = np.array([0.1, 0.1])
+    lattice = grid[np.linalg.norm(grid - centre, axis=1) > 0.065]
+    angles = np.linspace(0.0, 2 * np.pi, 28, endpoint=False)
+    ring = centre + 0.065 * np.stack([np.cos(angles), np.sin(angles)], 1)  # 1.46 L0 apart
+    positions = np.concatenate([lattice, ring])
+    vented = air.vented(positions, spacing)
+    outer = np.any((positions < 0.5 * spacing) | (positions > 0.2 - 0.5 * spacing), axis=1)
+    assert vented[outer].all()
+    assert not vented[~outer].any()

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from scipy import ndimage
 
 from pycpm.neighbours import NeighbourList, squared_distance
 from pycpm.particles import Kind, ParticleSet
@@ -122,25 +123,60 @@ def air_density(particles: ParticleSet, air: np.ndarray, gamma: np.ndarray, atmo
     return state_density(p.pressure[air], p.reference_density[air], gamma[p.fluid[air]], atmospheric_pressure)
 
 
+#: The grid of :func:`vented`: cells of this size (in L0), each particle covering the cells whose centres lie
+#: within OCCUPIED_REACH (in L0) of its own cell's centre, so that particles up to 1.5 L0 apart leave no gap.
+VENT_CELL, OCCUPIED_REACH = 0.5, 0.75
+
+
+def _ball(dim: int, radius: float) -> np.ndarray:
+    """The cells within ``radius`` (in cells) of a centre cell, as an ndimage structuring element."""
+    reach = int(np.floor(radius))
+    axes = np.meshgrid(*[np.arange(-reach, reach + 1)] * dim, indexing="ij")
+    return sum(axis**2 for axis in axes) <= radius**2 + 1e-9
+
+
+def vented(positions: np.ndarray, spacing: float) -> np.ndarray:
+    """Per particle: whether it borders space that is open to the outside of the particles' bounding box.
+
+    The space around the particles is a grid of cells L0/2 across; a cell is occupied when its
+    centre lies within 3 L0/4 of a particle's cell (any kind: fluid, wall, dummy), so that a lattice
+    of particles up to 1.5 L0 apart is closed. The empty cells connected (across faces) to the padded
+    box's corner are the atmosphere; a particle is vented when an atmospheric cell lies within
+    3 L0/4 + one cell of its cell. A void inside a pocket of air, closed by water and walls, is
+    empty but not connected: its particles are not vented, whatever their height.
+    """
+    dim = positions.shape[1]
+    cell = VENT_CELL * spacing
+    reach = OCCUPIED_REACH / VENT_CELL
+    pad = int(np.ceil(reach)) + 2
+    low = positions.min(axis=0) - pad * cell
+    index = np.floor((positions - low) / cell).astype(np.int64)
+    shape = tuple(index.max(axis=0) + pad + 1)
+    occupied = np.zeros(shape, bool)
+    occupied[tuple(index.T)] = True
+    occupied = ndimage.binary_dilation(occupied, structure=_ball(dim, reach))
+    labels, _ = ndimage.label(~occupied)
+    atmosphere = labels == labels[(0,) * dim]
+    near = ndimage.binary_dilation(atmosphere, structure=_ball(dim, reach + 1.0))
+    return near[tuple(index.T)]
+
+
 def held_particles(
     positions: np.ndarray,
-    gravity: np.ndarray,
     surface: np.ndarray,
     interface: np.ndarray,
     air: np.ndarray,
-    solid: np.ndarray,
     fluid_neighbours: np.ndarray,
     spacing: float,
 ) -> np.ndarray:
     """Free-surface particles whose pressure is the mean of their neighbours' instead of p_atm.
 
-    A void at the water-air interface is a gap the air has not filled yet, and a void in air
-    below the top of the walls is inside a pocket: p_atm there would put an atmospheric hole
-    into compressed air. Only air at or above the walls' top, within 1.5 L0, vents to the
-    atmosphere. A particle without fluid neighbours is not held.
+    A void at the water-air interface is a gap the air has not filled yet, and a void in air is
+    inside a pocket: p_atm there would put an atmospheric hole into compressed air. Such a
+    particle vents to p_atm only where its void is open to the outside (:func:`vented`): the top of
+    air in an open tank or leg, at any height. A particle without fluid neighbours is not held.
     """
-    up = -gravity / np.linalg.norm(gravity)
-    height = positions @ up
-    top = height[solid].max(initial=-np.inf)
-    inside = interface | (air & (height < top - 1.5 * spacing))
-    return surface & inside & (fluid_neighbours > 0)
+    candidates = surface & (interface | air) & (fluid_neighbours > 0)
+    if not candidates.any():
+        return candidates
+    return candidates & ~vented(positions, spacing)
