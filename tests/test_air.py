@@ -1,5 +1,7 @@
 """Compressible air (Eqs. 20-21): its state, its PPE rows and the voids of a pocket."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -7,6 +9,8 @@ from pycpm.case import CaseError, load_case, validate_case
 from pycpm.generation.builder import build_particles
 from pycpm.particles import Kind
 from pycpm.physics import air
+from pycpm.physics import step as time_step
+from pycpm.simulation import Simulation
 from pycpm.stepping import stepper_for
 
 P_ATM = 1.013e5
@@ -137,3 +141,48 @@ def test_vented_tells_a_closed_void_from_open_space():
     outer = np.any((positions < 0.5 * spacing) | (positions > 0.2 - 0.5 * spacing), axis=1)
     assert vented[outer].all()
     assert not vented[~outer].any()
+
+
+def _open_air_case(wall):
+    return {
+        "name": "open-air",
+        "dimensions": 2,
+        "particle_spacing": 0.02,
+        "end_time": 0.01,
+        "gravity": [0.0, -9.81],
+        "time_step": {"fixed": 1e-3},
+        "fluids": {
+            "water": {"density": 1000.0, "viscosity": 1e-3},
+            "air": {"density": 1.204, "viscosity": 1.983e-5, "compressible": True},
+        },
+        "regions": [
+            {"fluid": "water", "box": [[0.0, 0.0], [0.4, 0.2]]},
+            {"fluid": "air", "box": [[0.0, 0.2], [0.4, 0.3]]},
+        ],
+        "walls": [wall],
+        "output": {"snapshot_interval": 1.0},
+    }
+
+
+@pytest.mark.parametrize("wall", [OPEN_BOX, {"name": "tank", "box": [[0.0, 0.0], [0.4, 0.3]]}], ids=["open", "closed"])
+def test_air_that_rises_out_of_an_open_tank_joins_the_atmosphere(wall, tmp_path, monkeypatch):
+    # An air particle put 1.5 L0 above the walls' top: out of an open tank it is vented (taken out of the run and
+    # counted in summary.json, nothing else changes); a closed tank vents nothing.
+    simulation = Simulation(validate_case(_open_air_case(wall)), tmp_path)
+    particles = simulation.particles
+    first_air = np.flatnonzero((particles.kind == Kind.FLUID) & (particles.fluid == 1))[-1]
+    original = time_step.TimeStepper.step
+
+    def step(self, dt):
+        original(self, dt)
+        if self.steps == 3:
+            self.particles.position[first_air] = [0.2, 0.33]
+
+    monkeypatch.setattr(time_step.TimeStepper, "step", step)
+    fluid = particles.count(Kind.FLUID)
+    summary = simulation.run(progress=False)
+    assert summary.status == "completed", summary.reason
+    vented = 1 if wall.get("open") else 0
+    assert summary.vented_air_particles == vented and summary.removed_particles == 0
+    assert summary.particles["fluid"] == fluid - vented
+    assert json.loads((tmp_path / "summary.json").read_text())["vented_air_particles"] == vented

@@ -24,6 +24,7 @@ from pycpm.validation.sloshing import measured_period, theory_period
         "seawall",
         "air-water-hydrostatic",
         "u-tube-air",
+        "u-tube-air-open",
         "hydrostatic-3d",
         "dam-break-3d",
         "sloshing-modes-3d",

@@ -39,6 +39,7 @@ class Schedule:
     wall_time_s: float  # Wall time of the run so far, over all its restarts
     removed: int = 0  # Fluid particles that left an open domain and were taken out of the run
     removed_mass: float = 0.0  # Their mass [kg, or kg/m in 2D]
+    vented: int = 0  # Air particles that left an open tank's walls into the atmosphere (Simulation._vent)
 
 
 def save(directory: Path, case_toml: str, stepper: TimeStepper, schedule: Schedule) -> Path:

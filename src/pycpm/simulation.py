@@ -50,6 +50,7 @@ class RunSummary:
     max_density_error: float
     max_unfitted_fraction: float
     removed_particles: int  # Fluid particles that left an open domain (Simulation._leave)
+    vented_air_particles: int  # Air particles that left an open tank's walls (Simulation._vent)
     warnings: list = field(default_factory=list)
     probes: dict = field(default_factory=dict)  # Each pressure probe's peak, its time and impulse (probes.csv)
 
@@ -74,6 +75,7 @@ class Simulation:
         self.probes = Probes(case, self.stepper.walls)
         self.warnings: list[str] = self.schedule.warnings
         self._restart = None if restart is None else Path(restart)
+        self._compressible = self.stepper.model.per_fluid("compressible").astype(bool)
         solid = self.particles.kind != Kind.FLUID
         # Fixed walls (or none): one box for the whole run; moving walls: their box at each check.
         self._fixed_bounds = None if self.stepper.walls else self._box(solid if solid.any() else ~solid)
@@ -129,6 +131,7 @@ class Simulation:
             wall_time_s=plan.wall_time_s + time.perf_counter() - started,
             particles=self.particles.counts_by_kind(),
             removed_particles=plan.removed,
+            vented_air_particles=plan.vented,
             solver=self.stepper.solver.name,
             time_solver_s=self.stepper.times.solver,
             time_other_s=self.stepper.times.other,
@@ -221,10 +224,9 @@ class Simulation:
         here: fluid that crossed a wall of an open tank is counted as spray."""
         p, plan = self.particles, self.schedule
         where = np.round(p.position[np.flatnonzero(outside)[0]], 4).tolist()
-        walls = self.case.walls
         if outside.sum() == p.count(Kind.FLUID):
             raise SimulationFailure(f"all the fluid left the domain by t = {self.time:.6g} s (one particle at {where})")
-        if walls and all(w.box is not None and not w.open for w in walls):
+        if not self._open():
             raise SimulationFailure(
                 f"{outside.sum()} fluid particles left the closed tank at t = {self.time:.6g} s (one at {where}, "
                 f"domain {np.round(low, 4).tolist()} to {np.round(high, 4).tolist()}); try a smaller time_step.cfl"
@@ -238,6 +240,28 @@ class Simulation:
         plan.removed += int(outside.sum())
         plan.removed_mass += float(p.mass[outside].sum())
         self.stepper.remove(outside)
+
+    def _open(self) -> bool:
+        """Whether the tank is open: no walls, a polyline wall, or a box wall with an open face."""
+        walls = self.case.walls
+        return not walls or not all(w.box is not None and not w.open for w in walls)
+
+    def _vent(self) -> None:
+        """Air that has left the box of an open tank's wall particles by more than L0 / 2 has gone into the
+        atmosphere (whose pressure the air's open top already takes, :func:`pycpm.physics.air.vented`): it is
+        taken out of the run and counted. Left in, such particles, of the air's density, are flung by
+        pressure differences of a pascal (1 Pa over L0 = 5 mm is 170 m/s^2) and shrink the step."""
+        p = self.particles
+        air = (p.kind == Kind.FLUID) & self._compressible[p.fluid]
+        walls = p.position[p.kind == Kind.WALL]
+        if not air.any() or not len(walls) or not self._open():
+            return
+        margin = 0.5 * self.case.particle_spacing
+        low, high = walls.min(axis=0) - margin, walls.max(axis=0) + margin
+        out = air & np.any((p.position < low) | (p.position > high), axis=1)
+        if out.any() and out.sum() < p.count(Kind.FLUID):
+            self.schedule.vented += int(out.sum())
+            self.stepper.remove(out)
 
     def _removal_warnings(self) -> list[str]:
         """The run's note on fluid taken out of it (:meth:`_leave`), if any."""
@@ -273,6 +297,7 @@ class Simulation:
         outside = fluid & np.any((p.position < low) | (p.position > high), axis=1)
         if outside.any():
             self._leave(outside, low, high)
+        self._vent()
         unfitted, limit = self.stepper.diagnostics.unfitted_fraction, self.case.numerics.max_unfitted_fraction
         if unfitted > limit:
             raise SimulationFailure(

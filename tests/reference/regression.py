@@ -39,6 +39,7 @@ OVERRIDES = {
     "tank-acceleration": ["particle_spacing=0.005", "end_time=0.4"],
     "tank-tilt": ["particle_spacing=0.005", "end_time=0.5"],
     "u-tube-air": ["particle_spacing=0.01", "end_time=0.15"],
+    "u-tube-air-open": ["particle_spacing=0.01", "end_time=0.15"],
     "wave-flume": ["particle_spacing=0.02", "end_time=0.8"],
 }
 

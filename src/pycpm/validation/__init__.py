@@ -21,6 +21,7 @@ from pycpm.validation import (
     tank_acceleration,
     tank_tilt,
     u_tube_air,
+    u_tube_air_open,
     wave_flume,
 )
 
@@ -35,6 +36,7 @@ VALIDATIONS = {
     "seawall": seawall,
     "air-water-hydrostatic": air_water_hydrostatic,
     "u-tube-air": u_tube_air,
+    "u-tube-air-open": u_tube_air_open,
     "air-pocket": air_pocket,
     "hydrostatic-3d": hydrostatic_3d,
     "dam-break-3d": dam_break_3d,

@@ -1,4 +1,5 @@
-"""The air spring: water in a U-tube oscillating on the air pocket of its closed leg (built-in case ``u-tube-air``).
+"""The air spring: water in a U-tube oscillating on the air pocket of its closed leg (built-in cases ``u-tube-air``
+and ``u-tube-air-open``, the second narrower, with air over its open leg as well).
 
 Mass-spring model for a tube of uniform cross-section (issue: water and compressible air in
 one PPE): a displacement x of the water up the closed leg lifts the column's centre of mass
@@ -7,11 +8,15 @@ the mass rho_w A L_w, so omega^2 = (2 rho_w g + gamma p0 / H_a) / (rho_w L_w), w
 the pocket's equilibrium pressure and height and L_w the water column along the tube's
 centreline (legs from the channel's mid-height to their levels, plus the channel between the
 legs' centrelines). The case's pocket starts 5 kPa over atmospheric; its equilibrium follows
-from p0 - p_atm = 2 rho_w g x and the adiabat. Checks: the period of the pocket pressure (zero
-crossings about its mean) within 5 % of the model's; the run reaches its end time.
+from p0 - p_atm = 2 rho_w g x and the adiabat. Air over the open leg vents at its top
+(:func:`pycpm.physics.air.vented`) and adds only its weight, rho_a g H, to the balance (1 Pa).
+Checks: the period of the pocket pressure (zero crossings about its mean) within 3 % of the
+model's, its mean over whole periods within 0.2 % of the equilibrium (absolute), and the run
+reaches its end time.
 """
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,15 +30,27 @@ from pycpm.validation.report import Check, Validation
 from pycpm.validation.sloshing import measured_period
 
 RESOLUTIONS = {"coarse": ["particle_spacing=0.01", "end_time=0.8"], "full": ["particle_spacing=0.005", "end_time=0.8"]}
-LEVEL = 0.3  # Still-water level of both legs [m]
-LID = 0.5  # Top of the closed leg [m]
-CHANNEL_MID = 0.05  # Mid-height of the channel [m]
-LEG_CENTRES = 0.4  # Distance between the legs' centrelines [m]
 
 
-def spring_frequency(initial_pressure: float, atmospheric: float, rho: float, g: float, gamma: float) -> dict:
+@dataclass(frozen=True)
+class UTube:
+    """A U-tube of uniform width: still-water level of both legs, top of the closed leg, the channel's
+    mid-height and the distance between the legs' centrelines [m]."""
+
+    level: float
+    lid: float
+    channel_mid: float
+    leg_centres: float
+
+
+TUBES = {"u-tube-air": UTube(0.3, 0.5, 0.05, 0.4), "u-tube-air-open": UTube(0.25, 0.45, 0.03, 0.3)}
+
+
+def spring_frequency(
+    initial_pressure: float, atmospheric: float, rho: float, g: float, gamma: float, tube: UTube = TUBES["u-tube-air"]
+) -> dict:
     """The model's angular frequency and equilibrium for a pocket starting at ``initial_pressure`` (absolute)."""
-    height0 = LID - LEVEL
+    height0 = tube.lid - tube.level
 
     def imbalance(x):  # Pocket pressure minus the head of the 2x level difference, at displacement x down
         return initial_pressure * (height0 / (height0 + x)) ** gamma - atmospheric - 2 * rho * g * x
@@ -41,30 +58,50 @@ def spring_frequency(initial_pressure: float, atmospheric: float, rho: float, g:
     x = brentq(imbalance, 0.0, height0)
     pressure = atmospheric + 2 * rho * g * x
     height = height0 + x
-    length = 2 * (LEVEL - CHANNEL_MID) + LEG_CENTRES
+    length = 2 * (tube.level - tube.channel_mid) + tube.leg_centres
     omega = np.sqrt((2 * rho * g + gamma * pressure / height) / (rho * length))
     return {"omega": omega, "displacement": x, "pressure": pressure, "height": height, "length": length}
 
 
+def whole_period_mean(time_s: np.ndarray, signal: np.ndarray) -> float:
+    """Mean of ``signal`` between its first and last crossing of its mean that are a whole number of periods
+    apart (the mean over all samples where it crosses fewer than three times)."""
+    centred = signal - signal.mean()
+    crossing = np.flatnonzero(np.sign(centred[:-1]) * np.sign(centred[1:]) < 0)
+    if len(crossing) < 3:
+        return float(signal.mean())
+    last = crossing[(len(crossing) - 1) // 2 * 2]
+    span = slice(crossing[0] + 1, last + 1)
+    return float(np.trapezoid(signal[span], time_s[span]) / (time_s[span][-1] - time_s[span][0]))
+
+
 def run(resolution: str, out: Path) -> Validation:
-    case = load_case("u-tube-air", RESOLUTIONS[resolution]).case
+    """The built-in ``u-tube-air``."""
+    return validate("u-tube-air", resolution, out)
+
+
+def validate(name: str, resolution: str, out: Path) -> Validation:
+    """Run the U-tube case ``name`` (of :data:`TUBES`) at ``resolution`` and check it against the model."""
+    case = load_case(name, RESOLUTIONS[resolution]).case
     air, water = case.fluids["air"], case.fluids["water"]
     g = -case.gravity[-1]
     initial = next(r.pressure for r in case.regions if r.fluid == "air")
-    model = spring_frequency(initial, case.atmospheric_pressure, water.density, g, air.gamma)
+    model = spring_frequency(initial, case.atmospheric_pressure, water.density, g, air.gamma, TUBES[name])
     started = time.perf_counter()
     summary = Simulation(case, out).run(progress=False)
     probes = read_probes(out)
     solved = probes["time"] > 0  # The row at t = 0 precedes the first solve: the lid's wall particles at p_atm
     period, cycles = measured_period(probes["time"][solved], probes["P_air"][solved])
+    mean = whole_period_mean(probes["time"][solved], probes["P_air"][solved])
     expected = 2 * np.pi / model["omega"]
     checks = [
-        Check("pocket pressure period / model - 1", period / expected - 1.0, 0.05, "", f"{expected:.4f} s"),
+        Check("pocket pressure period / model - 1", period / expected - 1.0, 0.03, "", f"{expected:.4f} s"),
+        Check("mean pocket pressure / equilibrium - 1", mean / model["pressure"] - 1.0, 0.002, "", "absolute"),
         Check("simulated time / end time - 1", summary.simulated_time / case.end_time - 1.0, 1e-9, "", "completed"),
     ]
     path = figure(
-        out / "u-tube-air.png",
-        "U-tube air spring",
+        out / f"{name}.png",
+        f"U-tube air spring ({name})",
         [
             (
                 "time [s]",
@@ -88,6 +125,7 @@ def run(resolution: str, out: Path) -> Validation:
         + (f" ({summary.reason})" if summary.reason else ""),
         f"model: L_w = {model['length']:.3f} m, equilibrium pocket "
         f"{model['pressure'] - case.atmospheric_pressure:.0f} Pa over p_atm, H_a = {model['height']:.4f} m, "
-        f"period {expected:.4f} s; measured {period:.4f} s over {cycles:.1f} periods",
+        f"period {expected:.4f} s; measured {period:.4f} s over {cycles:.1f} periods; mean pocket pressure "
+        f"{mean - case.atmospheric_pressure:.0f} Pa over p_atm; {summary.vented_air_particles} air particles vented",
     ]
-    return Validation("u-tube-air", resolution, checks, path, time.perf_counter() - started, notes)
+    return Validation(name, resolution, checks, path, time.perf_counter() - started, notes)
