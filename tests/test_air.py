@@ -127,20 +127,31 @@ def test_air_open_to_the_atmosphere_vents_at_atmospheric_pressure(wall, air_top)
     assert np.abs(particles.pressure[air_particles] - P_ATM).max() < 2.0
 
 
-def test_vented_tells_a_closed_void_from_open_space():
-    # A ring of particles 1.5 L0 apart around an empty disc, inside an open square lattice: the disc is closed
-    # (its particles border no open space), the lattice's outer rows are open.
-    spacing = 0.01
+def _ring_in_lattice(radius, count, spacing=0.01):
+    """An open square lattice 0.2 m across with a disc of ``radius`` emptied at its centre and ``count``
+    particles on the disc's edge; returns the positions and how many are on the ring."""
     grid = np.stack(np.meshgrid(np.arange(21), np.arange(21), indexing="ij"), -1).reshape(-1, 2) * spacing
     centre = np.array([0.1, 0.1])
-    lattice = grid[np.linalg.norm(grid - centre, axis=1) > 0.065]
-    angles = np.linspace(0.0, 2 * np.pi, 28, endpoint=False)
-    ring = centre + 0.065 * np.stack([np.cos(angles), np.sin(angles)], 1)  # 1.46 L0 apart
-    positions = np.concatenate([lattice, ring])
-    vented = air.vented(positions, spacing)
+    lattice = grid[np.linalg.norm(grid - centre, axis=1) > radius]
+    angles = np.linspace(0.0, 2 * np.pi, count, endpoint=False)
+    ring = centre + radius * np.stack([np.cos(angles), np.sin(angles)], 1)
+    return np.concatenate([lattice, ring]), count
+
+
+def test_open_space_tells_closed_voids_and_gaps_from_open_space():
+    # A ring of particles about 1.5 L0 apart around an empty disc, inside an open square lattice: the disc is
+    # closed (its particles border no open space), the lattice's outer rows are open. A disc of 6.5 L0 radius is
+    # more than a gap (GAP_VOLUME), one of 2.5 L0 is one.
+    spacing = 0.01
+    positions, ring = _ring_in_lattice(0.065, 28)  # 1.46 L0 apart
+    vented, ambient = air.open_space(positions, spacing)
     outer = np.any((positions < 0.5 * spacing) | (positions > 0.2 - 0.5 * spacing), axis=1)
-    assert vented[outer].all()
-    assert not vented[~outer].any()
+    assert vented[outer].all() and not vented[~outer].any()
+    assert ambient[-ring:].all()
+    positions, ring = _ring_in_lattice(0.025, 12)  # 1.31 L0 apart
+    vented, ambient = air.open_space(positions, spacing)
+    outer = np.any((positions < 0.5 * spacing) | (positions > 0.2 - 0.5 * spacing), axis=1)
+    assert (vented == outer).all() and (ambient == outer).all()
 
 
 def _open_air_case(wall):
@@ -186,3 +197,42 @@ def test_air_that_rises_out_of_an_open_tank_joins_the_atmosphere(wall, tmp_path,
     assert summary.vented_air_particles == vented and summary.removed_particles == 0
     assert summary.particles["fluid"] == fluid - vented
     assert json.loads((tmp_path / "summary.json").read_text())["vented_air_particles"] == vented
+
+
+def test_a_closed_void_in_water_under_air_is_filled_not_atmospheric():
+    # A hole 4 L0 across, 0.1 m deep in water (its top 0.205 m, half a spacing above the top row) under air in a
+    # closed tank (the gap a flow round a convex corner leaves): with air in the model it is not atmosphere. Its rim
+    # is interior (no free surface) and carries the water's head, rho g d = 981 Pa over the air; at p_atm, as before,
+    # the U-tube at L0 = 2.5 mm parted from its inner corners and its pocket's period fell 24 % below the model's.
+    # (Measured: 0.75-1.24 of the head.)
+    case = validate_case(
+        {
+            "name": "void-in-water",
+            "dimensions": 2,
+            "particle_spacing": 0.01,
+            "end_time": 0.1,
+            "gravity": [0.0, -9.81],
+            "fluids": {
+                "water": {"density": 1000.0, "viscosity": 1e-3},
+                "air": {"density": 1.204, "viscosity": 1.983e-5, "compressible": True},
+            },
+            "regions": [
+                {"fluid": "water", "box": [[0.0, 0.0], [0.4, 0.2]]},
+                {"fluid": "air", "box": [[0.0, 0.2], [0.4, 0.3]]},
+            ],
+            "walls": [{"name": "tank", "box": [[0.0, 0.0], [0.4, 0.3]]}],
+        }
+    )
+    particles = build_particles(case)
+    hole = np.all(np.abs(particles.position - [0.205, 0.105]) < 0.02, axis=1) & (particles.kind == Kind.FLUID)
+    assert hole.sum() == 16
+    particles.remove(hole)
+    stepper = stepper_for(case, particles)
+    stepper.step(1e-3)
+    rim = (particles.kind == Kind.FLUID) & (np.max(np.abs(particles.position - [0.205, 0.105]), axis=1) < 0.03)
+    assert rim.sum() == 20
+    assert not stepper.diagnostics.surface[rim].any()
+    air_pressure = particles.pressure[(particles.kind == Kind.FLUID) & (particles.fluid == 1)].mean()
+    head = 1000 * 9.81 * (0.205 - particles.position[rim, 1])
+    ratio = (particles.pressure[rim] - air_pressure) / head
+    assert 0.5 < ratio.min() and ratio.max() < 1.5  # The first step's collapse of the hole, not p_atm (ratio 0)

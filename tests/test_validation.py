@@ -187,3 +187,27 @@ def test_velocity_noise_is_zero_for_a_uniform_flow_and_the_noise_for_a_random_on
     rms = np.sqrt(np.mean(sloshing_stability.velocity_noise(lattice, noisy, 0.03) ** 2))
     # Each of the two components loses a share 1/(n+1) of its variance to the mean over n + 1 particles.
     assert 0.85 * np.sqrt(2) * sigma < rms < np.sqrt(2) * sigma
+
+
+def test_u_tube_model_takes_the_potential_flow_mass():
+    """The U-tubes' kinetic mass of potential flow is below the centreline column's (the flow cuts the bends'
+    inner corners: 9.8 % and 7.1 %) and converged in its cells; the period follows from it."""
+    from pycpm.validation.air_pocket import potential_mass
+    from pycpm.validation.u_tube_air import TUBES, spring_frequency
+
+    for name, deficit in (("u-tube-air", 0.098), ("u-tube-air-open", 0.071)):
+        tube = TUBES[name]
+        model = spring_frequency(106300.0, 101300.0, 1000.0, 9.81, 1.4, tube)
+        column = 1000.0 * tube.width * model["length"]
+        assert 1.0 - model["mass"] / column == pytest.approx(deficit, abs=0.001)
+        assert potential_mass(tube.container(), 1000.0, 0.00125) == pytest.approx(model["mass"], rel=1e-3)
+        assert model["omega"] / model["omega_column"] == pytest.approx(np.sqrt(column / model["mass"]), rel=1e-12)
+
+
+def test_whole_period_mean_leaves_out_the_partial_period():
+    from pycpm.validation.u_tube_air import whole_period_mean
+
+    t = np.linspace(0.0, 0.8, 801)
+    signal = 100.0 + 5000.0 * np.cos(2 * np.pi * t / 0.22)  # 3.6 periods: the plain mean is 164 Pa off
+    assert abs(signal.mean() - 100.0) > 100.0
+    assert whole_period_mean(t, signal) == pytest.approx(100.0, abs=1.0)

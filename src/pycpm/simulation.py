@@ -248,7 +248,7 @@ class Simulation:
 
     def _vent(self) -> None:
         """Air that has left the box of an open tank's wall particles by more than L0 / 2 has gone into the
-        atmosphere (whose pressure the air's open top already takes, :func:`pycpm.physics.air.vented`): it is
+        atmosphere (whose pressure the air's open top already takes, :func:`pycpm.physics.air.open_space`): it is
         taken out of the run and counted. Left in, such particles, of the air's density, are flung by
         pressure differences of a pascal (1 Pa over L0 = 5 mm is 170 m/s^2) and shrink the step."""
         p = self.particles

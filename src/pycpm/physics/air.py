@@ -123,60 +123,75 @@ def air_density(particles: ParticleSet, air: np.ndarray, gamma: np.ndarray, atmo
     return state_density(p.pressure[air], p.reference_density[air], gamma[p.fluid[air]], atmospheric_pressure)
 
 
-#: The grid of :func:`vented`: cells of this size (in L0), each particle covering the cells whose centres lie
-#: within OCCUPIED_REACH (in L0) of its own cell's centre, so that particles up to 1.5 L0 apart leave no gap.
-VENT_CELL, OCCUPIED_REACH = 0.5, 0.75
+#: The grid of :func:`open_space`: cells of this size (in L0); a particle occupies the cube of cells within
+#: OCCUPIED_REACH cells of its own along every axis (1.5 L0 across), so that particles up to 1.5 L0 apart leave no
+#: face-connected gap.
+VENT_CELL, OCCUPIED_REACH = 0.5, 1
+#: A closed void of at most this much empty space (in L0^dim, outside the occupied cubes) is a gap in the fluid;
+#: a larger one is unmodelled gas (the empty top of a closed tank that the case fills with water only).
+GAP_VOLUME = 16.0
 
 
-def _ball(dim: int, radius: float) -> np.ndarray:
-    """The cells within ``radius`` (in cells) of a centre cell, as an ndimage structuring element."""
-    reach = int(np.floor(radius))
-    axes = np.meshgrid(*[np.arange(-reach, reach + 1)] * dim, indexing="ij")
-    return sum(axis**2 for axis in axes) <= radius**2 + 1e-9
+def open_space(positions: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per particle: whether it borders space open to the outside of the particles' bounding box (``vented``),
+    and whether it borders open space or a closed void larger than a gap (``ambient``).
 
-
-def vented(positions: np.ndarray, spacing: float) -> np.ndarray:
-    """Per particle: whether it borders space that is open to the outside of the particles' bounding box.
-
-    The space around the particles is a grid of cells L0/2 across; a cell is occupied when its
-    centre lies within 3 L0/4 of a particle's cell (any kind: fluid, wall, dummy), so that a lattice
-    of particles up to 1.5 L0 apart is closed. The empty cells connected (across faces) to the padded
-    box's corner are the atmosphere; a particle is vented when an atmospheric cell lies within
-    3 L0/4 + one cell of its cell. A void inside a pocket of air, closed by water and walls, is
-    empty but not connected: its particles are not vented, whatever their height.
+    The space around the particles is a grid of cells L0/2 across; a particle (any kind: fluid,
+    wall, dummy) occupies the 3^dim cells around its own, so that a lattice of particles up to 1.5 L0
+    apart is closed. The empty cells connected (across faces) to the padded box's corner are open
+    space; the other face-connected sets of empty cells are closed voids, gaps when they hold at most
+    GAP_VOLUME L0^dim. A particle borders a set when one of the set's cells lies within two cells of
+    its own along every axis. A void inside a pocket of air, closed by water and walls, is empty but
+    not open: its particles are not vented, whatever their height. Cube filters are separable (one
+    pass per axis), which keeps this at a few per cent of a step.
     """
     dim = positions.shape[1]
     cell = VENT_CELL * spacing
-    reach = OCCUPIED_REACH / VENT_CELL
-    pad = int(np.ceil(reach)) + 2
+    pad = OCCUPIED_REACH + 3
     low = positions.min(axis=0) - pad * cell
     index = np.floor((positions - low) / cell).astype(np.int64)
     shape = tuple(index.max(axis=0) + pad + 1)
     occupied = np.zeros(shape, bool)
     occupied[tuple(index.T)] = True
-    occupied = ndimage.binary_dilation(occupied, structure=_ball(dim, reach))
+    occupied = ndimage.maximum_filter(occupied, size=2 * OCCUPIED_REACH + 1)
     labels, _ = ndimage.label(~occupied)
-    atmosphere = labels == labels[(0,) * dim]
-    near = ndimage.binary_dilation(atmosphere, structure=_ball(dim, reach + 1.0))
-    return near[tuple(index.T)]
+    sizes = np.bincount(labels.ravel()) * VENT_CELL**dim
+    large = sizes > GAP_VOLUME
+    large[0] = False  # Label 0: the occupied cells
+    border = 2 * OCCUPIED_REACH + 3
+    at = tuple(index.T)
+    vented = ndimage.maximum_filter(labels == labels[(0,) * dim], size=border)[at]
+    ambient = ndimage.maximum_filter(large[labels], size=border)[at]
+    return vented, vented | ambient
 
 
-def held_particles(
+def closed_voids(
     positions: np.ndarray,
     surface: np.ndarray,
     interface: np.ndarray,
     air: np.ndarray,
     fluid_neighbours: np.ndarray,
     spacing: float,
-) -> np.ndarray:
-    """Free-surface particles whose pressure is the mean of their neighbours' instead of p_atm.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Free-surface particles of a run with air whose void is closed off from the outside (:func:`open_space`):
+    with air in the model such a void is a gap in the modelled fluid, not atmosphere, and p_atm there
+    would put an atmospheric hole into it. Returns two masks:
 
-    A void at the water-air interface is a gap the air has not filled yet, and a void in air is
-    inside a pocket: p_atm there would put an atmospheric hole into compressed air. Such a
-    particle vents to p_atm only where its void is open to the outside (:func:`vented`): the top of
-    air in an open tank or leg, at any height. A particle without fluid neighbours is not held.
+    - ``held``: particles of the air or at the water-air interface whose void is not open (a gap inside
+      a pocket, or one the air has not filled yet): their pressure is the mean of their neighbours' (a
+      mean row).
+    - ``filled``: water away from the interface that borders only gaps, where a flow turning round a
+      convex corner parts from the wall below atmospheric pressure: no free surface, an interior
+      particle (its own PPE row, shifted as the bulk), so that the gap closes instead of holding p_atm.
+      Water under a larger closed void (the empty top of a closed tank with no air in it) keeps its
+      free surface at p_atm.
+
+    Particles only vent to p_atm where their void is open to the outside: the top of air or water in
+    an open tank or leg, at any height. A particle without fluid neighbours is in neither mask.
     """
-    candidates = surface & (interface | air) & (fluid_neighbours > 0)
+    candidates = surface & (fluid_neighbours > 0)
     if not candidates.any():
-        return candidates
-    return candidates & ~vented(positions, spacing)
+        return candidates, candidates
+    vented, ambient = open_space(positions, spacing)
+    held = candidates & ~vented & (interface | air)
+    return held, candidates & ~ambient & ~(interface | air)

@@ -238,7 +238,10 @@ class TimeStepper:
         fluid_neighbours = neighbours.count_flagged(fluid)
         held = np.zeros(len(p), bool)
         if phases.air.any():
-            held = air.held_particles(positions, surface, phases.interface, phases.air, fluid_neighbours, model.spacing)
+            held, filled = air.closed_voids(
+                positions, surface, phases.interface, phases.air, fluid_neighbours, model.spacing
+            )
+            surface = surface & ~filled
         wet = boundary.wet_particles(positions, neighbours, p.kind, surface, p.nearest_wall, prediction.gravity)
         include = neighbours.pair_flags(wet)
         near_surface = surface | (neighbours.count_flagged(surface) > 0)
