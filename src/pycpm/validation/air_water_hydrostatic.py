@@ -1,11 +1,14 @@
-"""Two-layer hydrostatics: air over water at rest in a closed tank (built-in case ``air-water-hydrostatic``).
+"""Two-layer hydrostatics: air over water at rest in a closed tank (built-in case ``air-water-hydrostatic``), and
+the same tank open at the top.
 
 With no free surface the air rows of the PPE (Eq. 21) alone set the pressure level.
 Checks (issue: water and compressible air in one PPE): the air pressure is uniform
 within 1 Pa + rho_air g H_air over the air particles; the water pressure is the air
 pressure plus rho_w g depth (fitted slope in the water column and the bottom probe
 within 2 %); the interface stays flat within 0.5 L0; nothing moves (max speed of any
-particle below 0.01 sqrt(g h) over the whole run).
+particle below 0.01 sqrt(g h) over the whole run). Open at the top, the air's top layer
+vents to p_atm (:func:`pycpm.physics.air.open_space`): every air particle within
+rho_air g H_air of p_atm and no particle faster than 1e-3 m/s over the run.
 """
 
 import time
@@ -33,6 +36,30 @@ def interface_heights(position: np.ndarray, water: np.ndarray, spacing: float) -
     return heights[np.isfinite(heights)]
 
 
+def _largest_speeds(simulation: Simulation) -> tuple[list, object]:
+    """A list that the returned per-step callback fills with the largest fluid speed of each step."""
+    speeds = []
+
+    def record(sim):
+        fluid = sim.particles.kind == Kind.FLUID
+        speeds.append(float(np.linalg.norm(sim.particles.velocity[fluid], axis=1).max()))
+
+    return speeds, record
+
+
+def open_top(resolution: str, out: Path) -> tuple[float, float, float]:
+    """The tank open at the top: the largest speed over the run and the air's lowest and highest gauge pressure
+    at the end [m/s, Pa]."""
+    case = load_case("air-water-hydrostatic", RESOLUTIONS[resolution] + ['walls.tank.open=["top"]']).case
+    simulation = Simulation(case, out)
+    speeds, record = _largest_speeds(simulation)
+    simulation.run(progress=False, on_step=record)
+    p = simulation.particles
+    air = (p.kind == Kind.FLUID) & (p.fluid == p.fluid_names.index("air"))
+    gauge = p.pressure[air] - case.atmospheric_pressure
+    return max(speeds), float(gauge.min()), float(gauge.max())
+
+
 def run(resolution: str, out: Path) -> Validation:
     case = load_case("air-water-hydrostatic", RESOLUTIONS[resolution]).case
     g = -case.gravity[-1]
@@ -43,12 +70,7 @@ def run(resolution: str, out: Path) -> Validation:
     p = simulation.particles
     water0 = (p.kind == Kind.FLUID) & (p.fluid == p.fluid_names.index("water"))
     initial_interface = interface_heights(p.position, water0, spacing).mean()
-    speeds = []
-
-    def record(sim):
-        fluid = sim.particles.kind == Kind.FLUID
-        speeds.append(float(np.linalg.norm(sim.particles.velocity[fluid], axis=1).max()))
-
+    speeds, record = _largest_speeds(simulation)
     summary = simulation.run(progress=False, on_step=record)
     probes = read_probes(out)
     fluid = p.kind == Kind.FLUID
@@ -70,6 +92,12 @@ def run(resolution: str, out: Path) -> Validation:
         Check("(bottom - air pressure) / (rho_w g h) - 1", bottom / (rho_w * g * depth) - 1.0, 0.02, "", "rho_w g h"),
         Check("interface displacement / L0", height / spacing, 0.5, "", "flat"),
         Check("max speed / (0.01 sqrt(g h))", max(speeds) / limit, 1.0, "", "0"),
+    ]
+    open_speed, open_low, open_high = open_top(resolution, out / "open-top")
+    head = rho_a * g * (TOP - INTERFACE)
+    checks += [
+        Check("open top: air's largest departure from p_atm / (rho_a g H_a)", max(-open_low, open_high) / head, 1.0, "", "0"),
+        Check("open top: max speed / 1e-3 m/s", open_speed / 1e-3, 1.0, "", "0"),
     ]
     path = figure(
         out / "air-water-hydrostatic.png",
@@ -98,5 +126,7 @@ def run(resolution: str, out: Path) -> Validation:
         f"air pressure {p.pressure[air].min() - case.atmospheric_pressure:.3f} to "
         f"{p.pressure[air].max() - case.atmospheric_pressure:.3f} Pa above p_atm at the end; "
         f"largest speed {max(speeds):.2e} m/s",
+        f"open at the top: air {open_low:.3f} to {open_high:.3f} Pa above p_atm at the end "
+        f"(rho_a g H_a = {head:.3f} Pa); largest speed {open_speed:.2e} m/s",
     ]
     return Validation("air-water-hydrostatic", resolution, checks, path, time.perf_counter() - started, notes)
