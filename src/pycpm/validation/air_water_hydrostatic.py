@@ -96,7 +96,13 @@ def run(resolution: str, out: Path) -> Validation:
     open_speed, open_low, open_high = open_top(resolution, out / "open-top")
     head = rho_a * g * (TOP - INTERFACE)
     checks += [
-        Check("open top: air's largest departure from p_atm / (rho_a g H_a)", max(-open_low, open_high) / head, 1.0, "", "0"),
+        Check(
+            "open top: air's largest departure from p_atm / (rho_a g H_a)",
+            max(-open_low, open_high) / head,
+            1.0,
+            "",
+            "0",
+        ),
         Check("open top: max speed / 1e-3 m/s", open_speed / 1e-3, 1.0, "", "0"),
     ]
     path = figure(
