@@ -181,13 +181,13 @@ def test_air_that_rises_out_of_an_open_tank_joins_the_atmosphere(wall, tmp_path,
     # counted in summary.json, nothing else changes); a closed tank vents nothing.
     simulation = Simulation(validate_case(_open_air_case(wall)), tmp_path)
     particles = simulation.particles
-    first_air = np.flatnonzero((particles.kind == Kind.FLUID) & (particles.fluid == 1))[-1]
+    last_air = np.flatnonzero((particles.kind == Kind.FLUID) & (particles.fluid == 1))[-1]
     original = time_step.TimeStepper.step
 
     def step(self, dt):
         original(self, dt)
         if self.steps == 3:
-            self.particles.position[first_air] = [0.2, 0.33]
+            self.particles.position[last_air] = [0.2, 0.33]
 
     monkeypatch.setattr(time_step.TimeStepper, "step", step)
     fluid = particles.count(Kind.FLUID)
@@ -197,6 +197,8 @@ def test_air_that_rises_out_of_an_open_tank_joins_the_atmosphere(wall, tmp_path,
     assert summary.vented_air_particles == vented and summary.removed_particles == 0
     assert summary.particles["fluid"] == fluid - vented
     assert json.loads((tmp_path / "summary.json").read_text())["vented_air_particles"] == vented
+    resumed = Simulation(validate_case(_open_air_case(wall) | {"end_time": 0.012}), tmp_path, restart=tmp_path)
+    assert resumed.schedule.vented == vented and resumed.run(progress=False).vented_air_particles == vented
 
 
 def test_a_closed_void_in_water_under_air_is_filled_not_atmospheric():

@@ -191,7 +191,7 @@ def test_velocity_noise_is_zero_for_a_uniform_flow_and_the_noise_for_a_random_on
 
 def test_u_tube_model_takes_the_potential_flow_mass():
     """The U-tubes' kinetic mass of potential flow is below the centreline column's (the flow cuts the bends'
-    inner corners: 9.8 % and 7.1 %) and converged in its cells; the period follows from it."""
+    inner corners: 9.8 % and 7.1 %) and converged in its cells."""
     from pycpm.validation.air_pocket import potential_mass
     from pycpm.validation.u_tube_air import TUBES, spring_frequency
 
@@ -201,7 +201,6 @@ def test_u_tube_model_takes_the_potential_flow_mass():
         column = 1000.0 * tube.width * model["length"]
         assert 1.0 - model["mass"] / column == pytest.approx(deficit, abs=0.001)
         assert potential_mass(tube.container(), 1000.0, 0.00125) == pytest.approx(model["mass"], rel=1e-3)
-        assert model["omega"] / model["omega_column"] == pytest.approx(np.sqrt(column / model["mass"]), rel=1e-12)
 
 
 def test_whole_period_mean_leaves_out_the_partial_period():

@@ -180,9 +180,10 @@ def closed_voids(
     - ``held``: particles of the air or at the water-air interface whose void is not open (a gap inside
       a pocket, or one the air has not filled yet): their pressure is the mean of their neighbours' (a
       mean row).
-    - ``filled``: water away from the interface that borders only gaps, where a flow turning round a
-      convex corner parts from the wall below atmospheric pressure: no free surface, an interior
-      particle (its own PPE row, shifted as the bulk), so that the gap closes instead of holding p_atm.
+    - ``filled``: water away from the interface that borders no open space and no void larger than a
+      gap (GAP_VOLUME), where a flow turning round a convex corner parts from the wall below
+      atmospheric pressure: no free surface, an interior particle (its own PPE row, shifted as the
+      bulk), so that the gap closes instead of holding p_atm.
       Water under a larger closed void (the empty top of a closed tank with no air in it) keeps its
       free surface at p_atm.
 

@@ -7,8 +7,9 @@ within 1 Pa + rho_air g H_air over the air particles; the water pressure is the 
 pressure plus rho_w g depth (fitted slope in the water column and the bottom probe
 within 2 %); the interface stays flat within 0.5 L0; nothing moves (max speed of any
 particle below 0.01 sqrt(g h) over the whole run). Open at the top, the air's top layer
-vents to p_atm (:func:`pycpm.physics.air.open_space`): every air particle within
-rho_air g H_air of p_atm and no particle faster than 1e-3 m/s over the run.
+vents to p_atm (:func:`pycpm.physics.air.open_space`): the run completes, every air particle
+within rho_air g H_air of p_atm and within 1 % of that of its own hydrostatic line below the top
+layer, and no particle faster than 1e-3 m/s over the run.
 """
 
 import time
@@ -47,17 +48,26 @@ def _largest_speeds(simulation: Simulation) -> tuple[list, object]:
     return speeds, record
 
 
-def open_top(resolution: str, out: Path) -> tuple[float, float, float]:
-    """The tank open at the top: the largest speed over the run and the air's lowest and highest gauge pressure
-    at the end [m/s, Pa]."""
+def open_top(resolution: str, out: Path) -> dict:
+    """The tank open at the top: whether the run completed, the largest speed over it [m/s], and at the end the
+    air's lowest and highest gauge pressure and its largest departure from its own hydrostatic line
+    p_atm + rho_a g (y_top - y) below its top layer [Pa]."""
     case = load_case("air-water-hydrostatic", RESOLUTIONS[resolution] + ['walls.tank.open=["top"]']).case
     simulation = Simulation(case, out)
     speeds, record = _largest_speeds(simulation)
-    simulation.run(progress=False, on_step=record)
+    summary = simulation.run(progress=False, on_step=record)
     p = simulation.particles
     air = (p.kind == Kind.FLUID) & (p.fluid == p.fluid_names.index("air"))
     gauge = p.pressure[air] - case.atmospheric_pressure
-    return max(speeds), float(gauge.min()), float(gauge.max())
+    height = p.position[air, -1]
+    hydrostatic = case.fluids["air"].density * -case.gravity[-1] * (height.max() - height)
+    return {
+        "completed": summary.simulated_time / case.end_time - 1.0,
+        "speed": max(speeds),
+        "low": float(gauge.min()),
+        "high": float(gauge.max()),
+        "departure": float(np.abs(gauge - hydrostatic).max()),
+    }
 
 
 def run(resolution: str, out: Path) -> Validation:
@@ -93,17 +103,25 @@ def run(resolution: str, out: Path) -> Validation:
         Check("interface displacement / L0", height / spacing, 0.5, "", "flat"),
         Check("max speed / (0.01 sqrt(g h))", max(speeds) / limit, 1.0, "", "0"),
     ]
-    open_speed, open_low, open_high = open_top(resolution, out / "open-top")
+    opened = open_top(resolution, out / "open-top")
     head = rho_a * g * (TOP - INTERFACE)
     checks += [
+        Check("open top: simulated time / end time - 1", opened["completed"], 1e-9, "", "completed"),
         Check(
             "open top: air's largest departure from p_atm / (rho_a g H_a)",
-            max(-open_low, open_high) / head,
+            max(-opened["low"], opened["high"]) / head,
             1.0,
+            "",
+            "its weight: 1 - L0 / H_a",
+        ),
+        Check(
+            "open top: air's departure from p_atm + rho_a g (y_top - y) / (rho_a g H_a)",
+            opened["departure"] / head,
+            0.01,
             "",
             "0",
         ),
-        Check("open top: max speed / 1e-3 m/s", open_speed / 1e-3, 1.0, "", "0"),
+        Check("open top: max speed / 1e-3 m/s", opened["speed"] / 1e-3, 1.0, "", "0"),
     ]
     path = figure(
         out / "air-water-hydrostatic.png",
@@ -132,7 +150,8 @@ def run(resolution: str, out: Path) -> Validation:
         f"air pressure {p.pressure[air].min() - case.atmospheric_pressure:.3f} to "
         f"{p.pressure[air].max() - case.atmospheric_pressure:.3f} Pa above p_atm at the end; "
         f"largest speed {max(speeds):.2e} m/s",
-        f"open at the top: air {open_low:.3f} to {open_high:.3f} Pa above p_atm at the end "
-        f"(rho_a g H_a = {head:.3f} Pa); largest speed {open_speed:.2e} m/s",
+        f"open at the top: air {opened['low']:.3f} to {opened['high']:.3f} Pa above p_atm at the end "
+        f"(rho_a g H_a = {head:.3f} Pa), within {opened['departure']:.1e} Pa of its hydrostatic line; "
+        f"largest speed {opened['speed']:.2e} m/s",
     ]
     return Validation("air-water-hydrostatic", resolution, checks, path, time.perf_counter() - started, notes)

@@ -27,14 +27,19 @@ def theory_period(length: float = LENGTH, depth: float = DEPTH) -> float:
     return float(2 * np.pi / np.sqrt(GRAVITY * k * np.tanh(k * depth)))
 
 
+def mean_crossings(signal):
+    """The samples after which ``signal`` crosses its mean (sign changes of signal - mean), and signal - mean."""
+    centred = signal - signal.mean()
+    return np.flatnonzero(np.sign(centred[:-1]) * np.sign(centred[1:]) < 0), centred
+
+
 def measured_period(time_s, elevation):
     """Period from the zero crossings, up and down (linearly interpolated), of elevation - mean.
 
     Returns the period, twice the mean spacing of the crossings, and the number of
     periods it was measured over.
     """
-    signal = elevation - elevation.mean()
-    crossing = np.flatnonzero(np.sign(signal[:-1]) * np.sign(signal[1:]) < 0)
+    crossing, signal = mean_crossings(elevation)
     times = time_s[crossing] - signal[crossing] * (time_s[crossing + 1] - time_s[crossing]) / (
         signal[crossing + 1] - signal[crossing]
     )

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.integrate import trapezoid
 from scipy.optimize import brentq
 
 from pycpm.io.probe_file import read_probes
@@ -32,7 +33,7 @@ from pycpm.simulation import Simulation
 from pycpm.validation.air_pocket import Container, potential_mass
 from pycpm.validation.plotting import figure
 from pycpm.validation.report import Check, Validation
-from pycpm.validation.sloshing import measured_period
+from pycpm.validation.sloshing import mean_crossings, measured_period
 
 #: Spacing per case and resolution [m]: about 10 (coarse) and 20 or more (full) particles across a leg.
 SPACINGS = {"u-tube-air": {"coarse": 0.01, "full": 0.005}, "u-tube-air-open": {"coarse": 0.005, "full": 0.0025}}
@@ -91,13 +92,12 @@ def spring_frequency(
 def whole_period_mean(time_s: np.ndarray, signal: np.ndarray) -> float:
     """Mean of ``signal`` between its first and last crossing of its mean that are a whole number of periods
     apart (the mean over all samples where it crosses fewer than three times)."""
-    centred = signal - signal.mean()
-    crossing = np.flatnonzero(np.sign(centred[:-1]) * np.sign(centred[1:]) < 0)
+    crossing, _ = mean_crossings(signal)
     if len(crossing) < 3:
         return float(signal.mean())
     last = crossing[(len(crossing) - 1) // 2 * 2]
     span = slice(crossing[0] + 1, last + 1)
-    return float(np.trapezoid(signal[span], time_s[span]) / (time_s[span][-1] - time_s[span][0]))
+    return float(trapezoid(signal[span], time_s[span]) / (time_s[span][-1] - time_s[span][0]))
 
 
 def run(resolution: str, out: Path) -> Validation:
@@ -110,7 +110,7 @@ def validate(name: str, resolution: str, out: Path) -> Validation:
     case = load_case(name, [f"particle_spacing={SPACINGS[name][resolution]}", "end_time=0.8"]).case
     air, water = case.fluids["air"], case.fluids["water"]
     g = -case.gravity[-1]
-    initial = next(r.pressure for r in case.regions if r.fluid == "air")
+    initial = next(r.pressure for r in case.regions if r.fluid == "air" and r.pressure is not None)  # The pocket
     model = spring_frequency(initial, case.atmospheric_pressure, water.density, g, air.gamma, TUBES[name])
     started = time.perf_counter()
     summary = Simulation(case, out).run(progress=False)
