@@ -238,3 +238,18 @@ def test_a_closed_void_in_water_under_air_is_filled_not_atmospheric():
     head = 1000 * 9.81 * (0.205 - particles.position[rim, 1])
     ratio = (particles.pressure[rim] - air_pressure) / head
     assert 0.5 < ratio.min() and ratio.max() < 1.5  # The first step's collapse of the hole, not p_atm (ratio 0)
+
+
+def test_the_last_steps_flags_follow_their_particles_when_they_are_reordered():
+    # The gap rule reads the last step's free surface (closed_voids' at_atmosphere); the stepper reorders the
+    # particles by cell every numerics.reorder_interval steps, and the flags must move with them.
+    case = _air_box([[[0.0, 0.0], [0.4, 0.14]], [[0.0, 0.18], [0.4, 0.3]]])
+    particles = build_particles(case)
+    stepper = stepper_for(case, particles)
+    stepper.step(1e-3)
+    top = particles.position[stepper.diagnostics.surface].copy()
+    assert len(top) >= 40
+    particles.reorder(np.arange(len(particles))[::-1])  # Scramble, so that the cell order moves every row
+    stepper.diagnostics.surface = stepper.diagnostics.surface[::-1]
+    stepper._reorder()
+    assert {tuple(r) for r in particles.position[stepper.diagnostics.surface]} == {tuple(r) for r in top}

@@ -172,6 +172,7 @@ def closed_voids(
     air: np.ndarray,
     fluid_neighbours: np.ndarray,
     spacing: float,
+    at_atmosphere: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Free-surface particles of a run with air whose void is closed off from the outside (:func:`open_space`):
     with air in the model such a void is a gap in the modelled fluid, not atmosphere, and p_atm there
@@ -181,9 +182,12 @@ def closed_voids(
       a pocket, or one the air has not filled yet): their pressure is the mean of their neighbours' (a
       mean row).
     - ``filled``: water away from the interface that borders no open space and no void larger than a
-      gap (GAP_VOLUME), where a flow turning round a convex corner parts from the wall below
-      atmospheric pressure: no free surface, an interior particle (its own PPE row, shifted as the
-      bulk), so that the gap closes instead of holding p_atm.
+      gap (GAP_VOLUME) and was not at atmospheric pressure (``at_atmosphere``: a free surface of the
+      last step): a gap that opened inside the water, where a flow turning round a convex corner
+      parts from the wall below atmospheric pressure. No free surface, an interior particle (its own
+      PPE row, shifted as the bulk), so that the gap closes instead of holding p_atm. A gap cut off
+      from the atmosphere by the water (a bubble the water traps against a lid) keeps p_atm: its
+      surface was at p_atm the step before; filled, the `air-pocket` run failed at t = 3.87 s.
       Water under a larger closed void (the empty top of a closed tank with no air in it) keeps its
       free surface at p_atm.
 
@@ -195,4 +199,4 @@ def closed_voids(
         return candidates, candidates
     vented, ambient = open_space(positions, spacing)
     held = candidates & ~vented & (interface | air)
-    return held, candidates & ~ambient & ~(interface | air)
+    return held, candidates & ~ambient & ~(interface | air) & ~at_atmosphere

@@ -180,7 +180,13 @@ class TimeStepper:
     def _reorder(self) -> None:
         """Reorder the particles by cell (memory locality); the cached viscous operators go with the old order."""
         p = self.particles
-        p.reorder(cell_order(p.position, self.radius))
+        order = cell_order(p.position, self.radius)
+        p.reorder(order)
+        d = self.diagnostics
+        for name in _DIAGNOSTIC_ARRAYS:  # The last step's flags follow their particles
+            values = getattr(d, name)
+            if len(values) == len(order):
+                setattr(d, name, values[order])
         self.viscous_operators = None
 
     def remove(self, leaving: np.ndarray) -> None:
@@ -238,8 +244,10 @@ class TimeStepper:
         fluid_neighbours = neighbours.count_flagged(fluid)
         held = np.zeros(len(p), bool)
         if phases.air.any():
+            last = self.diagnostics.surface
+            at_atmosphere = last if len(last) == len(p) else np.zeros(len(p), bool)
             held, filled = air.closed_voids(
-                positions, surface, phases.interface, phases.air, fluid_neighbours, model.spacing
+                positions, surface, phases.interface, phases.air, fluid_neighbours, model.spacing, at_atmosphere
             )
             surface = surface & ~filled
         wet = boundary.wet_particles(positions, neighbours, p.kind, surface, p.nearest_wall, prediction.gravity)
