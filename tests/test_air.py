@@ -98,24 +98,7 @@ def test_air_open_to_the_atmosphere_vents_at_atmospheric_pressure(wall, air_top)
     # 1.5 L0 of the highest wall or dummy particle, held the top layer of air below the walls' top, and a
     # lid's dummies put that top 2 L0 above the walls: with no atmospheric row left the air's level drifted
     # (-1.8 kPa in the open leg of a U-tube whose other leg is closed).
-    case = validate_case(
-        {
-            "name": "open-air",
-            "dimensions": 2,
-            "particle_spacing": 0.02,
-            "end_time": 0.1,
-            "gravity": [0.0, -9.81],
-            "fluids": {
-                "water": {"density": 1000.0, "viscosity": 1e-3},
-                "air": {"density": 1.204, "viscosity": 1.983e-5, "compressible": True},
-            },
-            "regions": [
-                {"fluid": "water", "box": [[0.0, 0.0], [0.4, 0.2]]},
-                {"fluid": "air", "box": [[0.0, 0.2], [0.4, air_top]]},
-            ],
-            "walls": [wall],
-        }
-    )
+    case = validate_case(_water_under_air(wall, air_top))
     particles = build_particles(case)
     stepper = stepper_for(case, particles)
     for _ in range(5):
@@ -154,25 +137,29 @@ def test_open_space_tells_closed_voids_and_gaps_from_open_space():
     assert (vented == outer).all() and (ambient == outer).all()
 
 
-def _open_air_case(wall):
+def _water_under_air(wall, air_top=0.3, spacing=0.02, **keys):
+    """Water 0.2 m deep under air up to ``air_top`` in a 0.4 m tank (``wall``), at L0 = ``spacing``; ``keys``
+    are further case keys."""
     return {
-        "name": "open-air",
+        "name": "water-under-air",
         "dimensions": 2,
-        "particle_spacing": 0.02,
-        "end_time": 0.01,
+        "particle_spacing": spacing,
+        "end_time": 0.1,
         "gravity": [0.0, -9.81],
-        "time_step": {"fixed": 1e-3},
         "fluids": {
             "water": {"density": 1000.0, "viscosity": 1e-3},
             "air": {"density": 1.204, "viscosity": 1.983e-5, "compressible": True},
         },
         "regions": [
             {"fluid": "water", "box": [[0.0, 0.0], [0.4, 0.2]]},
-            {"fluid": "air", "box": [[0.0, 0.2], [0.4, 0.3]]},
+            {"fluid": "air", "box": [[0.0, 0.2], [0.4, air_top]]},
         ],
         "walls": [wall],
-        "output": {"snapshot_interval": 1.0},
-    }
+    } | keys
+
+
+def _open_air_case(wall):
+    return _water_under_air(wall, end_time=0.01, time_step={"fixed": 1e-3}, output={"snapshot_interval": 1.0})
 
 
 @pytest.mark.parametrize("wall", [OPEN_BOX, {"name": "tank", "box": [[0.0, 0.0], [0.4, 0.3]]}], ids=["open", "closed"])
@@ -207,24 +194,7 @@ def test_a_closed_void_in_water_under_air_is_filled_not_atmospheric():
     # is interior (no free surface) and carries the water's head, rho g d = 981 Pa over the air; at p_atm, as before,
     # the U-tube at L0 = 2.5 mm parted from its inner corners and its pocket's period fell 24 % below the model's.
     # (Measured: 0.75-1.24 of the head.)
-    case = validate_case(
-        {
-            "name": "void-in-water",
-            "dimensions": 2,
-            "particle_spacing": 0.01,
-            "end_time": 0.1,
-            "gravity": [0.0, -9.81],
-            "fluids": {
-                "water": {"density": 1000.0, "viscosity": 1e-3},
-                "air": {"density": 1.204, "viscosity": 1.983e-5, "compressible": True},
-            },
-            "regions": [
-                {"fluid": "water", "box": [[0.0, 0.0], [0.4, 0.2]]},
-                {"fluid": "air", "box": [[0.0, 0.2], [0.4, 0.3]]},
-            ],
-            "walls": [{"name": "tank", "box": [[0.0, 0.0], [0.4, 0.3]]}],
-        }
-    )
+    case = validate_case(_water_under_air({"name": "tank", "box": [[0.0, 0.0], [0.4, 0.3]]}, spacing=0.01))
     particles = build_particles(case)
     hole = np.all(np.abs(particles.position - [0.205, 0.105]) < 0.02, axis=1) & (particles.kind == Kind.FLUID)
     assert hole.sum() == 16

@@ -76,6 +76,8 @@ class Simulation:
         self.warnings: list[str] = self.schedule.warnings
         self._restart = None if restart is None else Path(restart)
         self._compressible = self.stepper.model.per_fluid("compressible").astype(bool)
+        walls = case.walls  # Open: no walls, a polyline wall, or a box wall with an open face
+        self._open = not walls or not all(w.box is not None and not w.open for w in walls)
         solid = self.particles.kind != Kind.FLUID
         # Fixed walls (or none): one box for the whole run; moving walls: their box at each check.
         self._fixed_bounds = None if self.stepper.walls else self._box(solid if solid.any() else ~solid)
@@ -226,7 +228,7 @@ class Simulation:
         where = np.round(p.position[np.flatnonzero(outside)[0]], 4).tolist()
         if outside.sum() == p.count(Kind.FLUID):
             raise SimulationFailure(f"all the fluid left the domain by t = {self.time:.6g} s (one particle at {where})")
-        if not self._open():
+        if not self._open:
             raise SimulationFailure(
                 f"{outside.sum()} fluid particles left the closed tank at t = {self.time:.6g} s (one at {where}, "
                 f"domain {np.round(low, 4).tolist()} to {np.round(high, 4).tolist()}); try a smaller time_step.cfl"
@@ -241,20 +243,17 @@ class Simulation:
         plan.removed_mass += float(p.mass[outside].sum())
         self.stepper.remove(outside)
 
-    def _open(self) -> bool:
-        """Whether the tank is open: no walls, a polyline wall, or a box wall with an open face."""
-        walls = self.case.walls
-        return not walls or not all(w.box is not None and not w.open for w in walls)
-
     def _vent(self) -> None:
         """Air that has left the box of an open tank's wall particles by more than L0 / 2 has gone into the
         atmosphere (whose pressure the air's open top already takes, :func:`pycpm.physics.air.open_space`): it is
         taken out of the run and counted. Left in, such particles, of the air's density, are flung by
         pressure differences of a pascal (1 Pa over L0 = 5 mm is 170 m/s^2) and shrink the step."""
+        if not self._open or not self._compressible.any():
+            return
         p = self.particles
         air = (p.kind == Kind.FLUID) & self._compressible[p.fluid]
         walls = p.position[p.kind == Kind.WALL]
-        if not air.any() or not len(walls) or not self._open():
+        if not air.any() or not len(walls):
             return
         margin = 0.5 * self.case.particle_spacing
         low, high = walls.min(axis=0) - margin, walls.max(axis=0) + margin
