@@ -223,3 +223,67 @@ def test_the_last_steps_flags_follow_their_particles_when_they_are_reordered():
     stepper.diagnostics.surface = stepper.diagnostics.surface[::-1]
     stepper._reorder()
     assert {tuple(r) for r in particles.position[stepper.diagnostics.surface]} == {tuple(r) for r in top}
+
+
+CLOSED_BOX = {"name": "tank", "box": [[0.0, 0.0], [0.4, 0.3]]}
+
+
+def _pocket_period(height, pressure, column=0.2, gamma=1.4):
+    """2 pi sqrt(rho_w h H_a / (gamma p)): air.pocket_period's mass on the air spring."""
+    return 2 * np.pi * np.sqrt(1000.0 * column * height / (gamma * pressure))
+
+
+@pytest.mark.parametrize(
+    "source, expected",
+    [
+        (_water_under_air(CLOSED_BOX), _pocket_period(0.08, 101300.0)),  # 4 rows of air, 1 at the interface
+        (_water_under_air(OPEN_BOX), np.inf),  # Its air vents at the top: no spring
+        ("u-tube-air-open", _pocket_period(0.195, 106300.0, column=0.25)),  # The closed leg: 39 rows of air
+    ],
+    ids=["closed-tank", "open-tank", "u-tube-air-open"],
+)
+def test_a_closed_pockets_period_is_its_air_spring_on_the_liquid_column(source, expected):
+    case = validate_case(source) if isinstance(source, dict) else load_case(source).case
+    stepper = stepper_for(case, build_particles(case))
+    assert stepper.diagnostics.pocket_period == pytest.approx(expected, rel=1e-12)
+
+
+def test_a_stiff_pocket_sets_the_time_step_and_says_so(tmp_path, capsys):
+    # 2 rows of air (H_a = 0.04 m) over 0.2 m of water: T = 47 ms, 2.4 ms a step at 20 a period, against
+    # Eq. (13)'s 9.0 ms at rest for L0 = 0.02 m.
+    case = validate_case(
+        _water_under_air(
+            CLOSED_BOX, air_top=0.25, end_time=0.02, output={"snapshot_interval": 1.0, "probe_interval": 1.0}
+        )
+    )
+    steps = []
+    summary = Simulation(case, tmp_path).run(progress=False, on_step=lambda s: steps.append(s.time))
+    bound = _pocket_period(0.04, 101300.0) / 20
+    assert summary.status == "completed"
+    assert np.diff([0.0] + steps).max() <= bound * (1 + 1e-9)
+    assert summary.pocket_limited_steps == summary.steps == 9  # 0.02 s in steps of at most 2.36 ms
+    assert "an air pocket's natural period sets the time step" in capsys.readouterr().err
+    fixed = _water_under_air(CLOSED_BOX, air_top=0.25, end_time=0.004, time_step={"fixed": 0.004})
+    summary = Simulation(validate_case(fixed), tmp_path / "fixed").run(progress=False)
+    assert any("steps in an air pocket's natural period" in w for w in summary.warnings)
+
+
+def test_a_restart_keeps_the_pocket_bound_and_its_count(tmp_path):
+    # The bound of the first step after a restart is the saved one (the last step's pockets), and the liquid
+    # height it uses is the run's at its start: the restarted run takes the uninterrupted run's steps.
+    def case(end):
+        return validate_case(
+            _water_under_air(
+                CLOSED_BOX,
+                air_top=0.25,
+                end_time=end,
+                output={"snapshot_interval": 1.0, "probe_interval": 0.005, "checkpoint_interval": 0.01},
+                probes=[{"name": "P_air", "type": "pressure", "position": [0.2, 0.3], "absolute": True}],
+            )
+        )
+
+    whole = Simulation(case(0.02), tmp_path / "whole").run(progress=False)
+    Simulation(case(0.01), tmp_path / "half").run(progress=False)
+    resumed = Simulation(case(0.02), tmp_path / "half", restart=tmp_path / "half").run(progress=False)
+    assert resumed.pocket_limited_steps == whole.pocket_limited_steps == whole.steps
+    assert (tmp_path / "half" / "probes.csv").read_bytes() == (tmp_path / "whole" / "probes.csv").read_bytes()

@@ -7,6 +7,7 @@ import sys
 import pytest
 import tomli_w
 
+from pycpm.case import load_case
 from pycpm.cli import main
 
 BASE = {
@@ -133,6 +134,13 @@ def test_non_utf8_file(tmp_path, capsys):
     path.write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
     assert main(["run", str(path)]) == 2
     assert "UTF-8" in capsys.readouterr().err
+
+
+def test_a_folder_named_as_a_built_in_case_does_not_hide_it(tmp_path, monkeypatch):
+    # A run's output folder in the working directory (pycpm run NAME --out NAME) is not a case file.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "hydrostatic").mkdir()
+    assert load_case("hydrostatic").case.name == "hydrostatic"
 
 
 def test_unknown_case_name(capsys):

@@ -40,6 +40,7 @@ class Schedule:
     removed: int = 0  # Fluid particles that left an open domain and were taken out of the run
     removed_mass: float = 0.0  # Their mass [kg, or kg/m in 2D]
     vented: int = 0  # Air particles that left an open tank's walls into the atmosphere (Simulation._vent)
+    pocket_limited: int = 0  # Steps whose length an air pocket's natural period set (Simulation._time_step)
 
 
 def save(directory: Path, case_toml: str, stepper: TimeStepper, schedule: Schedule) -> Path:
@@ -96,7 +97,7 @@ def load(directory: Path) -> Checkpoint:
     with np.load(Path(directory) / FILE_NAME, allow_pickle=False) as data:
         archive = {key: data[key] for key in data.files}
     meta = json.loads(archive.pop("meta").tobytes().decode("utf-8"))
-    if "divergence_relaxation" not in meta.get("stepper", {}):
+    if not {"divergence_relaxation", "liquid_height"} <= meta.get("stepper", {}).keys():
         raise ValueError("a checkpoint of an older format, without the stepper's full state: run the case anew")
     particles = ParticleSet(
         **{name: archive[f"particles.{name}"].copy() for name in _PARTICLE_ARRAYS},  # The archive stays as saved

@@ -23,6 +23,7 @@ from pycpm.io.atomic import write_text
 from pycpm.io.probe_file import read_series
 from pycpm.linalg import SolverError
 from pycpm.particles import Kind
+from pycpm.physics.integration import STEPS_PER_POCKET_PERIOD
 from pycpm.outputs import standard_outputs
 from pycpm.probes import Probes, pulse_statistics
 from pycpm.stepping import stepper_for
@@ -51,6 +52,7 @@ class RunSummary:
     max_unfitted_fraction: float
     removed_particles: int  # Fluid particles that left an open domain (Simulation._leave)
     vented_air_particles: int  # Air particles that left an open tank's walls (Simulation._vent)
+    pocket_limited_steps: int  # Steps whose length an air pocket's natural period set (Simulation._time_step)
     warnings: list = field(default_factory=list)
     probes: dict = field(default_factory=dict)  # Each pressure probe's peak, its time and impulse (probes.csv)
 
@@ -134,6 +136,7 @@ class Simulation:
             particles=self.particles.counts_by_kind(),
             removed_particles=plan.removed,
             vented_air_particles=plan.vented,
+            pocket_limited_steps=plan.pocket_limited,
             solver=self.stepper.solver.name,
             time_solver_s=self.stepper.times.solver,
             time_other_s=self.stepper.times.other,
@@ -173,24 +176,50 @@ class Simulation:
         plan.max_unfitted_fraction = max(plan.max_unfitted_fraction, diagnostics.unfitted_fraction)
 
     def _time_step(self, target: float) -> float:
-        """The fixed step, or the stable step shortened so that whole steps reach ``target``."""
+        """The fixed step, or the stable step shortened so that whole steps reach ``target``; a step that an air
+        pocket's period sets is counted, and said once (:meth:`_say_pocket_limit`)."""
         if self.case.time_step.fixed is not None:
             return min(self.case.time_step.fixed, self.case.end_time - self.time)
-        stable = self.stepper.stable_time_step()
+        bounds = self.stepper.time_step_bounds()
+        stable = min(bounds.values())
+        if bounds.get("air pocket") == stable:
+            self._say_pocket_limit(bounds)
         remaining = target - self.time
         return remaining / max(1, math.ceil(remaining / stable - 1e-9))
 
+    def _say_pocket_limit(self, bounds: dict[str, float]) -> None:
+        """Count a step whose length an air pocket's natural period sets; say so at the first."""
+        plan = self.schedule
+        plan.pocket_limited += 1
+        if plan.pocket_limited == 1:
+            others = min(value for name, value in bounds.items() if name != "air pocket")
+            print(
+                f"pycpm: note: from t = {self.time:.4g} s an air pocket's natural period sets the time step: "
+                f"{bounds['air pocket']:.3g} s, {STEPS_PER_POCKET_PERIOD} steps a period of "
+                f"{bounds['air pocket'] * STEPS_PER_POCKET_PERIOD:.3g} s (without it: {others:.3g} s); the steps "
+                "it sets are counted in summary.json",
+                file=sys.stderr,
+            )
+
     def _check_fixed_step(self) -> None:
-        """Warn, once, when a fixed step exceeds the stable step of Eq. (13)."""
+        """Warn, once, when a fixed step exceeds the stable step, naming the bound it exceeds."""
         fixed = self.case.time_step.fixed
         if fixed is None or any(w.startswith("time_step.fixed") for w in self.warnings):
             return
-        stable = self.stepper.stable_time_step()
+        bounds = self.stepper.time_step_bounds()
+        name = min(bounds, key=bounds.get)
+        stable = bounds[name]
         if fixed > stable:
-            message = (
-                f"time_step.fixed = {fixed:g} s exceeds the stable step {stable:.3g} s of Eq. (13) at "
-                f"t = {self.time:.4g} s: the CFL number there is {self.case.time_step.cfl * fixed / stable:.2f}"
-            )
+            why = {
+                "courant": f"Eq. (13): the CFL number there is {self.case.time_step.cfl * fixed / stable:.2f}",
+                "rest": "Eq. (13) at rest, C_max sqrt(L0 / |g|)",
+                "viscosity": "the viscous bound L0^2 / (8 nu)",
+                "time_step.max": "time_step.max",
+                "air pocket": f"{STEPS_PER_POCKET_PERIOD} steps in an air pocket's natural period of "
+                f"{stable * STEPS_PER_POCKET_PERIOD:.3g} s",
+            }[name]
+            message = f"time_step.fixed = {fixed:g} s exceeds the stable step {stable:.3g} s at t = {self.time:.4g} s"
+            message += f": {why}"
             self.warnings.append(message)
             print(f"pycpm: warning: {message}", file=sys.stderr)
 

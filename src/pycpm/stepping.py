@@ -27,15 +27,16 @@ def liquid_height(case: Case, particles: ParticleSet) -> float:
 
 def model_of(case: Case, particles: ParticleSet) -> Model:
     """The physics parameters of ``case`` on its initial ``particles``: spacing, gravity, fluids (in the case's
-    order), numerics (an ``auto`` divergence relaxation resolved from the liquid's height), Eq. (13)."""
+    order), numerics (an ``auto`` divergence relaxation resolved from the liquid's height), Eq. (13), the
+    liquid's height."""
     fluids = tuple(
         FluidModel(f.density, f.viscosity, f.compressible, f.gamma, f.sound_speed) for f in case.fluids.values()
     )
     chosen = {f.name: getattr(case.numerics, f.name) for f in fields(Numerics)}
+    height = liquid_height(case, particles)
     tau = chosen["divergence_relaxation"]
     if tau == "auto":
-        gravity = np.asarray(case.gravity, dtype=float)
-        tau = relaxation_time(case.particle_spacing, gravity, liquid_height(case, particles))
+        tau = relaxation_time(case.particle_spacing, np.asarray(case.gravity, dtype=float), height)
     chosen["divergence_relaxation"] = tau or None
     numerics = Numerics(**chosen)
     return Model(
@@ -46,6 +47,7 @@ def model_of(case: Case, particles: ParticleSet) -> Model:
         numerics=numerics,
         cfl=case.time_step.cfl,
         max_time_step=case.time_step.max,
+        liquid_height=height,
     )
 
 

@@ -68,7 +68,7 @@ def resolved_toml(case: Case) -> str:
 
 def _read_source(source: str) -> tuple[str, str, Path]:
     path = Path(source)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix == ".toml" or path.is_file():  # A folder of that name (a run's output) is not a case file
         if not path.is_file():
             raise CaseError("CASE", source, f"no such case file; built-in cases: {', '.join(builtin_cases())}")
         try:

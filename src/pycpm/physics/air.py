@@ -22,11 +22,13 @@ At the scale of a particle the Laplacian outweighs c by gamma p dt^2 / (rho L0^2
 about 10^3 at L0 = 5 mm and dt = 0.5 ms: the air is stiff only at the scale of a pocket.
 """
 
+import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
 
 from pycpm.neighbours import NeighbourList, squared_distance
 from pycpm.particles import Kind, ParticleSet
@@ -166,15 +168,15 @@ def open_space(positions: np.ndarray, spacing: float) -> tuple[np.ndarray, np.nd
 
 
 def closed_voids(
-    positions: np.ndarray,
     surface: np.ndarray,
     interface: np.ndarray,
     air: np.ndarray,
     fluid_neighbours: np.ndarray,
-    spacing: float,
+    space: tuple[np.ndarray, np.ndarray],
     at_atmosphere: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Free-surface particles of a run with air whose void is closed off from the outside (:func:`open_space`):
+    """Free-surface particles of a run with air whose void is closed off from the outside (``space``: the
+    ``vented`` and ``ambient`` masks of :func:`open_space`):
     with air in the model such a void is a gap in the modelled fluid, not atmosphere, and p_atm there
     would put an atmospheric hole into it. Returns two masks:
 
@@ -195,8 +197,49 @@ def closed_voids(
     an open tank or leg, at any height. A particle without fluid neighbours is in neither mask.
     """
     candidates = surface & (fluid_neighbours > 0)
-    if not candidates.any():
-        return candidates, candidates
-    vented, ambient = open_space(positions, spacing)
+    vented, ambient = space
     held = candidates & ~vented & (interface | air)
     return held, candidates & ~ambient & ~(interface | air) & ~at_atmosphere
+
+
+def pocket_period(
+    neighbours: NeighbourList,
+    phases: Phases,
+    vented: np.ndarray,
+    gamma_p: np.ndarray,
+    spacing: float,
+    liquid_density: float,
+    column: float,
+) -> float:
+    """The shortest natural period [s] of the closed air pockets, as a mass on the pocket's spring.
+
+    A pocket is a set of air particles connected through their supports, none of which borders open space
+    (``vented``, :func:`open_space`), with N particles of which N_i are in the interface's first layer: its
+    mean height over the water is H_a = L0 N / N_i, its polytropic stiffness per unit area of the interface
+    gamma p / H_a (``gamma_p``: gamma p per particle, p absolute, averaged over the pocket). Against a water
+    column of height h (``column``; density ``liquid_density``) over that area it rings at
+    omega^2 = gamma p / (rho_w h H_a), T = 2 pi / omega. A U-tube's or a channel's column is longer than the
+    liquid's height (the built-in cases': 2-3 h), so T is an underestimate there, on the side of a smaller step.
+    Without a closed pocket touching water (or with h = 0): infinity.
+    """
+    air = phases.air
+    rows = np.flatnonzero(air)
+    if rows.size == 0 or column <= 0.0:
+        return math.inf
+    local = np.full(len(air), -1)
+    local[rows] = np.arange(rows.size)
+    counts = neighbours.offsets[rows + 1] - neighbours.offsets[rows]
+    slots = np.arange(counts.sum()) + np.repeat(neighbours.offsets[rows] - (np.cumsum(counts) - counts), counts)
+    first, second = np.repeat(np.arange(rows.size), counts), local[neighbours.indices[slots]]
+    pairs = second >= 0  # Both air
+    graph = sparse.coo_matrix((np.ones(pairs.sum()), (first[pairs], second[pairs])), shape=(rows.size,) * 2)
+    _, label = csgraph.connected_components(graph, directed=False)
+    count = np.bincount(label)
+    interface = np.bincount(label, phases.layer[rows] == 0.5)
+    stiffness = np.bincount(label, gamma_p[rows]) / count
+    closed = (np.bincount(label, vented[rows]) == 0) & (interface > 0)
+    if not closed.any():
+        return math.inf
+    height = spacing * count[closed] / interface[closed]
+    omega = np.sqrt(stiffness[closed] / (liquid_density * column * height))
+    return float(2.0 * math.pi / omega.max())

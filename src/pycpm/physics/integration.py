@@ -13,6 +13,10 @@ import numpy as np
 
 from pycpm.physics.model import Model
 
+#: The time step keeps at least this many steps in the shortest natural period of a closed air pocket
+#: (air.pocket_period).
+STEPS_PER_POCKET_PERIOD = 20
+
 
 @numba.njit(cache=True, parallel=True)
 def predict(positions, velocities, is_fluid, viscosity, viscous, gravity, dt, verlet):
@@ -78,18 +82,25 @@ def largest_speed(velocities, is_fluid):
     return math.sqrt(largest)
 
 
-def stable_time_step(model: Model, velocity: np.ndarray, is_fluid: np.ndarray) -> float:
-    """Eq. (13): dt <= C_max L0 / v_max, with bounds for rest (C_max sqrt(L0 / |g|)), viscosity
-    (L0^2 / (8 nu), the largest of the fluids' and the surface band's nu) and ``max_time_step``."""
+def time_step_bounds(
+    model: Model, velocity: np.ndarray, is_fluid: np.ndarray, pocket_period: float = math.inf
+) -> dict[str, float]:
+    """The bounds of the time step [s], by name: Eq. (13)'s C_max L0 / v_max (``courant``), its value at rest
+    C_max sqrt(L0 / |g|) (``rest``), viscosity L0^2 / (8 nu) with the largest of the fluids' and the surface
+    band's nu (``viscosity``), the case's ``time_step.max`` and ``air pocket``: the shortest natural period of a
+    closed air pocket (air.pocket_period) over STEPS_PER_POCKET_PERIOD. A bound that does not apply is
+    left out; none at all: {"courant": inf}."""
     speed = largest_speed(velocity, is_fluid)
     cfl, spacing = model.cfl, model.spacing
-    bounds = [np.inf if speed == 0.0 else cfl * spacing / speed]
+    bounds = {"courant": np.inf if speed == 0.0 else cfl * spacing / speed}
     g = float(np.linalg.norm(model.gravity))
     if g > 0:
-        bounds.append(cfl * math.sqrt(spacing / g))
+        bounds["rest"] = cfl * math.sqrt(spacing / g)
     nu = max(max(f.viscosity / f.density for f in model.fluids), model.surface_viscosity)
     if nu > 0:
-        bounds.append(0.125 * spacing**2 / nu)
+        bounds["viscosity"] = 0.125 * spacing**2 / nu
     if model.max_time_step is not None:
-        bounds.append(model.max_time_step)
-    return float(min(bounds))
+        bounds["time_step.max"] = model.max_time_step
+    if pocket_period < math.inf:
+        bounds["air pocket"] = pocket_period / STEPS_PER_POCKET_PERIOD
+    return {name: float(value) for name, value in bounds.items()}

@@ -45,6 +45,7 @@ class Model:
     numerics: Numerics
     cfl: float  # C_max of Eq. (13)
     max_time_step: float | None  # [s]
+    liquid_height: float  # h of the liquid at the start along gravity [m] (stepping.liquid_height); 0: none
 
     @property
     def surface_viscosity(self) -> float:

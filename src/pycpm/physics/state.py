@@ -36,3 +36,4 @@ class Surroundings:
     coefficients: TaylorCoefficients  # Eqs. (14)-(17) at r*
     weights: np.ndarray  # Per pair, f_ij of Eqs. (18)-(19)
     density: np.ndarray  # rho* of Eq. (6)
+    pocket_period: float  # The closed air pockets' shortest natural period (air.pocket_period) [s]; inf: none

@@ -19,6 +19,7 @@ correction dt^2 grad(p)/rho of one step. Water and air (seed §3.3) are fluid pa
 air.py and pressure_system.py.
 """
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 
@@ -64,6 +65,7 @@ class StepDiagnostics:
     unknowns: int = 0
     density_error: float = 0.0  # Mean |rho* - rho0| / rho0 over interior water
     unfitted_fraction: float = 0.0  # Share of the fluid that is interior but has a first-order or no Taylor fit
+    pocket_period: float = math.inf  # air.pocket_period at the step's r* and p^n [s]
 
 
 _DIAGNOSTIC_ARRAYS = ("surface", "wet", "fluid_neighbours")
@@ -88,6 +90,8 @@ class TimeStepper:
         self.steps = 0
         self.time = 0.0
         boundary.place_walls(particles, self._walls_at(0.0))
+        if self.has_air:  # The first step's bound; each step then measures the pockets it sees
+            self.diagnostics.pocket_period = self._initial_pocket_period()
         self.last_system: pressure_system.PressureSystem | None = None  # For inspection
         # The neighbours and coefficients the next step's viscous term uses (the last step's, at its r*)
         self.viscous_operators: tuple[NeighbourList, TaylorCoefficients] | None = None
@@ -116,22 +120,25 @@ class TimeStepper:
             "unknowns": d.unknowns,
             "density_error": d.density_error,
             "unfitted_fraction": d.unfitted_fraction,
+            "pocket_period": d.pocket_period,
             "divergence_relaxation": self.model.numerics.divergence_relaxation,
+            "liquid_height": self.model.liquid_height,
         }
         return arrays, values
 
     def restore(self, arrays: dict, values: dict) -> None:
         """Put a :meth:`state` back: the clock, counters, diagnostics, viscous operators and the divergence
-        relaxation resolved at the start of the run."""
+        relaxation and liquid height resolved at the start of the run."""
         self.time, self.steps = values["time"], values["steps"]
         numerics = replace(self.model.numerics, divergence_relaxation=values["divergence_relaxation"])
-        self.model = replace(self.model, numerics=numerics)
+        self.model = replace(self.model, numerics=numerics, liquid_height=values["liquid_height"])
         self.times = StepTimes(values["time_solver"], values["time_other"])
         self.diagnostics = StepDiagnostics(
             **{name: arrays[f"diagnostics.{name}"] for name in _DIAGNOSTIC_ARRAYS},
             unknowns=values["unknowns"],
             density_error=values["density_error"],
             unfitted_fraction=values["unfitted_fraction"],
+            pocket_period=values["pocket_period"],
         )
         self.viscous_operators = None
         if "viscous.offsets" in arrays:
@@ -141,10 +148,16 @@ class TimeStepper:
             )
             self.viscous_operators = neighbours, coefficients
 
-    def stable_time_step(self) -> float:
-        """Eq. (13) for the particles' current velocities (integration.stable_time_step)."""
+    def time_step_bounds(self) -> dict[str, float]:
+        """integration.time_step_bounds for the particles' current velocities and the last step's air pockets."""
         p = self.particles
-        return integration.stable_time_step(self.model, p.velocity, p.kind == Kind.FLUID)
+        return integration.time_step_bounds(
+            self.model, p.velocity, p.kind == Kind.FLUID, self.diagnostics.pocket_period
+        )
+
+    def stable_time_step(self) -> float:
+        """The least of :meth:`time_step_bounds`."""
+        return min(self.time_step_bounds().values())
 
     def step(self, dt: float) -> None:
         """Advance the particles by ``dt``: the stages of the module docstring, each timed as solve or other."""
@@ -243,13 +256,16 @@ class TimeStepper:
         phases = air.phases(positions, neighbours, p, compressible, gamma, model.atmospheric_pressure, model.spacing)
         fluid_neighbours = neighbours.count_flagged(fluid)
         held = np.zeros(len(p), bool)
+        pocket_period = math.inf
         if phases.air.any():
             last = self.diagnostics.surface
             at_atmosphere = last if len(last) == len(p) else np.zeros(len(p), bool)
+            space = air.open_space(positions, model.spacing)
             held, filled = air.closed_voids(
-                positions, surface, phases.interface, phases.air, fluid_neighbours, model.spacing, at_atmosphere
+                surface, phases.interface, phases.air, fluid_neighbours, space, at_atmosphere
             )
             surface = surface & ~filled
+            pocket_period = self._pocket_period(neighbours, phases, space[0])
         wet = boundary.wet_particles(positions, neighbours, p.kind, surface, p.nearest_wall, prediction.gravity)
         include = neighbours.pair_flags(wet)
         near_surface = surface | (neighbours.count_flagged(surface) > 0)
@@ -269,7 +285,25 @@ class TimeStepper:
             coefficients,
             weights,
             density,
+            pocket_period,
         )
+
+    def _initial_pocket_period(self) -> float:
+        """air.pocket_period of the particles as they are (before the first step)."""
+        p, model = self.particles, self.model
+        neighbours = find_neighbours(p.position, self.radius)
+        gamma, compressible = model.per_fluid("gamma"), model.per_fluid("compressible").astype(bool)
+        phases = air.phases(p.position, neighbours, p, compressible, gamma, model.atmospheric_pressure, model.spacing)
+        return self._pocket_period(neighbours, phases, air.open_space(p.position, model.spacing)[0])
+
+    def _pocket_period(self, neighbours: NeighbourList, phases: air.Phases, vented: np.ndarray) -> float:
+        """air.pocket_period of the particles' pressure p^n, against the model's liquid column."""
+        p, model = self.particles, self.model
+        liquid = ~model.per_fluid("compressible").astype(bool)
+        gamma_p = model.per_fluid("gamma")[p.fluid] * p.pressure
+        density = float(model.per_fluid("density")[liquid].min()) if liquid.any() else 0.0
+        column = model.liquid_height if density > 0 else 0.0
+        return air.pocket_period(neighbours, phases, vented, gamma_p, model.spacing, density, column)
 
     def _clamp(self) -> float | None:
         """The least gauge pressure kept after the solve: zero (with air, absolute zero), or None."""
@@ -360,4 +394,5 @@ class TimeStepper:
             fluid_neighbours=np.where(fluid, around.fluid_neighbours, 0),
             density_error=float(density_error),
             unfitted_fraction=float(np.sum(interior & (around.coefficients.fit_order < 2)) / max(1, np.sum(fluid))),
+            pocket_period=around.pocket_period,
         )
