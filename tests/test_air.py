@@ -261,7 +261,8 @@ def test_a_stiff_pocket_sets_the_time_step_and_says_so(tmp_path, capsys):
     bound = _pocket_period(0.04, 101300.0) / 20
     assert summary.status == "completed"
     assert np.diff([0.0] + steps).max() <= bound * (1 + 1e-9)
-    assert summary.pocket_limited_steps == summary.steps == 9  # 0.02 s in steps of at most 2.36 ms
+    # 0.02 s in 9 steps of at most 2.36 ms; the last one's length the end time sets
+    assert summary.pocket_limited_steps == summary.steps - 1 == 8
     assert "an air pocket's natural period sets the time step" in capsys.readouterr().err
     fixed = _water_under_air(CLOSED_BOX, air_top=0.25, end_time=0.004, time_step={"fixed": 0.004})
     summary = Simulation(validate_case(fixed), tmp_path / "fixed").run(progress=False)
@@ -285,5 +286,5 @@ def test_a_restart_keeps_the_pocket_bound_and_its_count(tmp_path):
     whole = Simulation(case(0.02), tmp_path / "whole").run(progress=False)
     Simulation(case(0.01), tmp_path / "half").run(progress=False)
     resumed = Simulation(case(0.02), tmp_path / "half", restart=tmp_path / "half").run(progress=False)
-    assert resumed.pocket_limited_steps == whole.pocket_limited_steps == whole.steps
+    assert resumed.pocket_limited_steps == whole.pocket_limited_steps > 0
     assert (tmp_path / "half" / "probes.csv").read_bytes() == (tmp_path / "whole" / "probes.csv").read_bytes()

@@ -19,6 +19,7 @@ from pycpm.case import CaseError, resolved_toml
 from pycpm.case.schema import Case
 from pycpm.checkpoint import Schedule
 from pycpm.generation.builder import build_particles
+from pycpm.generation.walls import encloses, opens
 from pycpm.io.atomic import write_text
 from pycpm.io.probe_file import read_series
 from pycpm.linalg import SolverError
@@ -78,8 +79,9 @@ class Simulation:
         self.warnings: list[str] = self.schedule.warnings
         self._restart = None if restart is None else Path(restart)
         self._compressible = self.stepper.model.per_fluid("compressible").astype(bool)
-        walls = case.walls  # Open: no walls, a polyline wall, or a box wall with an open face
-        self._open = not walls or not all(w.box is not None and not w.open for w in walls)
+        # Open: no closed container, or a wall with a way out (a polyline, a box with an open face, an open mesh)
+        walls, spacing = case.walls, case.particle_spacing
+        self._open = not any(encloses(w, spacing) for w in walls) or any(opens(w, spacing) for w in walls)
         solid = self.particles.kind != Kind.FLUID
         # Fixed walls (or none): one box for the whole run; moving walls: their box at each check.
         self._fixed_bounds = None if self.stepper.walls else self._box(solid if solid.any() else ~solid)
@@ -182,10 +184,11 @@ class Simulation:
             return min(self.case.time_step.fixed, self.case.end_time - self.time)
         bounds = self.stepper.time_step_bounds()
         stable = min(bounds.values())
-        if bounds.get("air pocket") == stable:
-            self._say_pocket_limit(bounds)
         remaining = target - self.time
-        return remaining / max(1, math.ceil(remaining / stable - 1e-9))
+        steps = max(1, math.ceil(remaining / stable - 1e-9))
+        if bounds.get("air pocket") == stable and steps > 1:  # Not where the next output time is nearer
+            self._say_pocket_limit(bounds)
+        return remaining / steps
 
     def _say_pocket_limit(self, bounds: dict[str, float]) -> None:
         """Count a step whose length an air pocket's natural period sets; say so at the first."""

@@ -8,6 +8,7 @@ import numpy as np
 
 from pycpm.case.errors import CaseError
 from pycpm.case.schema import Case, Rotation, Table, Translation
+from pycpm.generation.mesh import MIN_THICKNESS, read_mesh
 
 #: Least numerics.surface_blend in 3D (see physics.free_surface.surface_fraction).
 SURFACE_BLEND_3D = 0.95
@@ -48,9 +49,16 @@ def check_case(case: Case, base_directory: Path) -> None:
                 region.pressure,
                 f"sets the initial pressure of a compressible fluid only; fluid '{region.fluid}' is incompressible",
             )
-        if (region.box is None) == (region.polygon is None):
-            raise CaseError(key, _given(region, "box", "polygon"), "give exactly one of 'box' or 'polygon'")
-        if region.box is not None:
+        if sum(getattr(region, k) is not None for k in ("box", "polygon", "mesh")) != 1:
+            raise CaseError(
+                key, _given(region, "box", "polygon", "mesh"), "give exactly one of 'box', 'polygon' or 'mesh'"
+            )
+        _check_mesh_keys(key, region, dim, base_directory)
+        if region.mesh is not None:
+            if region.conform:
+                raise CaseError(f"{key}.conform", True, "applies to box and polygon regions, not to a mesh")
+            read_mesh(region.mesh, f"{key}.mesh", region.scale, region.offset, case.particle_spacing, closed=True)
+        elif region.box is not None:
             _check_box(f"{key}.box", region.box, dim)
         else:
             if dim == 3:
@@ -66,22 +74,34 @@ def check_case(case: Case, base_directory: Path) -> None:
         if wall.name in seen_walls:
             raise CaseError(f"{key}.name", wall.name, "must be unique among walls")
         seen_walls.add(wall.name)
-        if (wall.box is None) == (wall.polyline is None):
-            raise CaseError(key, _given(wall, "box", "polyline"), "give exactly one of 'box' or 'polyline'")
+        shapes = ("box", "polyline", "polygon", "mesh")
+        if sum(getattr(wall, k) is not None for k in shapes) != 1:
+            raise CaseError(key, _given(wall, *shapes), "give exactly one of 'box', 'polyline', 'polygon' or 'mesh'")
+        _check_mesh_keys(key, wall, dim, base_directory)
+        if wall.open and (wall.box is None or wall.obstacle):
+            raise CaseError(f"{key}.open", wall.open, "applies only to a 'box' container (not an obstacle)")
+        if wall.obstacle and wall.polyline is not None:
+            raise CaseError(f"{key}.obstacle", True, "needs a closed shape: a box, a polygon or a closed mesh")
         if wall.box is not None:
             _check_box(f"{key}.box", wall.box, dim)
             for face in wall.open:
                 if dim == 2 and face.startswith("z"):
                     raise CaseError(f"{key}.open", face, three_d_key)
+            if wall.obstacle and min(np.subtract(wall.box[1], wall.box[0])) < MIN_THICKNESS * case.particle_spacing:
+                raise CaseError(f"{key}.box", wall.box, f"an obstacle must be at least {MIN_THICKNESS:g} L0 thick")
+        elif wall.mesh is not None:
+            read_mesh(wall.mesh, f"{key}.mesh", wall.scale, wall.offset, case.particle_spacing, wall.obstacle)
         else:
+            line = "polyline" if wall.polyline is not None else "polygon"
+            vertices = getattr(wall, line)
             if dim == 3:
-                raise CaseError(f"{key}.polyline", wall.polyline, "is a 2D key; use 'box' in 3D")
-            if wall.open:
-                raise CaseError(f"{key}.open", wall.open, "applies only to a 'box' wall")
-            for v, vertex in enumerate(wall.polyline):
-                _check_length(f"{key}.polyline[{v}]", vertex, 2)
-                if v and vertex == wall.polyline[v - 1]:
-                    raise CaseError(f"{key}.polyline[{v}]", vertex, "must differ from the vertex before it")
+                raise CaseError(f"{key}.{line}", vertices, "is a 2D key; use 'box' or 'mesh' in 3D")
+            for v, vertex in enumerate(vertices):
+                _check_length(f"{key}.{line}[{v}]", vertex, 2)
+                if v and vertex == vertices[v - 1]:
+                    raise CaseError(f"{key}.{line}[{v}]", vertex, "must differ from the vertex before it")
+            if wall.polygon is not None and _self_intersects(wall.polygon):
+                raise CaseError(f"{key}.polygon", wall.polygon, "must not intersect itself")
         if wall.motion is not None and wall.motion not in case.motions:
             raise CaseError(f"{key}.motion", wall.motion, f"must name a motion: {_names(case.motions)}")
 
@@ -150,18 +170,40 @@ def particle_estimate(case: Case) -> int:
     for region in case.regions:
         if region.box is not None:
             fluid += float(np.prod(np.subtract(region.box[1], region.box[0]))) / spacing**dim
-        else:
+        elif region.polygon is not None:
             x, y = np.asarray(region.polygon, float).T
             fluid += 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / spacing**2
+    for region in case.regions:
+        if region.mesh is not None:
+            fluid += _region_mesh(case, region).volume / spacing**dim
     solid = 0.0
     for wall in case.walls:
-        if wall.polyline is not None:
-            solid += 3 * float(np.sum(np.linalg.norm(np.diff(np.asarray(wall.polyline), axis=0), axis=1))) / spacing
+        if wall.polyline is not None or wall.polygon is not None:
+            line = np.asarray(wall.polyline if wall.polyline is not None else wall.polygon + wall.polygon[:1])
+            solid += 3 * float(np.sum(np.linalg.norm(np.diff(line, axis=0), axis=1))) / spacing
+        elif wall.mesh is not None:
+            solid += 3 * _wall_mesh(case, wall).area / spacing**2
         else:
             size = np.subtract(wall.box[1], wall.box[0])
             faces = sum(np.prod(np.delete(size, a)) for a in range(dim)) * 2  # Every face, open or not
             solid += 3 * float(faces) / spacing ** (dim - 1)
     return int(fluid + solid)
+
+
+def _region_mesh(case: Case, region):
+    return read_mesh(region.mesh, "regions.mesh", region.scale, region.offset, case.particle_spacing, closed=True)
+
+
+def _wall_mesh(case: Case, wall):
+    return read_mesh(wall.mesh, f"walls.{wall.name}.mesh", wall.scale, wall.offset, case.particle_spacing, False)
+
+
+def _corners(case: Case, item, mesh_of) -> np.ndarray:
+    """Points that span a region or wall: its box corners, vertices, or mesh bounds."""
+    if item.mesh is not None:
+        return mesh_of(case, item).bounds
+    shape = next(getattr(item, k) for k in ("box", "polygon", "polyline") if getattr(item, k, None) is not None)
+    return np.asarray(shape, float)
 
 
 def _check_size(case: Case) -> None:
@@ -180,8 +222,9 @@ def _check_size(case: Case) -> None:
 
 def _check_probes_inside(case: Case) -> None:
     """Every probe with a position lies within the box of the walls and regions, widened by r_e."""
-    points = [np.asarray(r.box if r.box is not None else r.polygon, float) for r in case.regions]
-    points += [np.asarray(w.box if w.box is not None else w.polyline, float) for w in case.walls]
+    points = [_corners(case, r, _region_mesh) for r in case.regions] + [
+        _corners(case, w, _wall_mesh) for w in case.walls
+    ]
     every = np.concatenate(points)
     margin = 2.1 * case.particle_spacing
     low, high = every.min(axis=0) - margin, every.max(axis=0) + margin
@@ -226,7 +269,7 @@ class WallFace:
 
 def wall_faces(case: Case, point, wall: str | None = None) -> list[WallFace]:
     """Every closed face of the case's walls (or of the wall called ``wall``) with the foot of ``point`` on it,
-    nearest first."""
+    nearest first: a box's faces, a polyline's or polygon's segments (a mesh wall has none here)."""
     dim, point = case.dimensions, np.asarray(point, float)
     found = []
     for item in case.walls:
@@ -248,13 +291,13 @@ def wall_faces(case: Case, point, wall: str | None = None) -> list[WallFace]:
                     foot = point.copy()
                     foot[a], foot[others] = plane, inside
                     normal = np.zeros(dim)
-                    normal[a] = -1.0 if side == "-" else 1.0
+                    normal[a] = (-1.0 if side == "-" else 1.0) * (-1.0 if item.obstacle else 1.0)
                     tangents = np.eye(dim)[others]
                     room = 2.0 * max(0.0, float(margin.min()))
                     distance = float(np.linalg.norm(point - foot))
                     found.append(WallFace(item.name, f"{'xyz'[a]}{side}", foot, normal, tangents, room, distance))
-        else:
-            vertices = np.asarray(item.polyline, float)
+        elif item.polyline is not None or item.polygon is not None:
+            vertices = _solid_on_the_right(item)
             for k in range(len(vertices) - 1):
                 start, direction = vertices[k], vertices[k + 1] - vertices[k]
                 length = float(np.linalg.norm(direction))
@@ -266,6 +309,19 @@ def wall_faces(case: Case, point, wall: str | None = None) -> list[WallFace]:
                 distance = float(np.linalg.norm(point - foot))
                 found.append(WallFace(item.name, f"segment {k}", foot, normal, tangent[None], room, distance))
     return sorted(found, key=lambda f: f.distance)
+
+
+def _solid_on_the_right(wall) -> np.ndarray:
+    """A polyline's vertices, or a closed polygon's (its first repeated at the end) ordered so that the solid lies
+    on the right-hand side: counter-clockwise for a container, clockwise for an obstacle."""
+    if wall.polyline is not None:
+        return np.asarray(wall.polyline, float)
+    vertices = np.asarray(wall.polygon, float)
+    x, y = vertices.T
+    counter_clockwise = np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)) > 0
+    if counter_clockwise == wall.obstacle:
+        vertices = vertices[::-1]
+    return np.concatenate([vertices, vertices[:1]])
 
 
 def sensor_face(case: Case, point, wall: str | None = None) -> WallFace | None:
@@ -332,6 +388,20 @@ def _check_rotation(key: str, motion: Rotation, dim: int) -> None:
                 )
         if motion.roll is None and motion.pitch is None:
             raise CaseError(key, None, "a 3D rotation needs a 'roll' or a 'pitch' sinusoid (or both)")
+
+
+def _check_mesh_keys(key: str, item, dim: int, base_directory: Path) -> None:
+    """A region's or wall's mesh keys: 3D only, scale and offset only with a mesh, the file resolved against the
+    case file's folder (read_mesh then reads and checks it)."""
+    if item.mesh is None:
+        if item.scale != 1.0 or item.offset is not None:
+            raise CaseError(f"{key}.scale" if item.scale != 1.0 else f"{key}.offset", item.scale, "applies to a mesh")
+        return
+    if dim == 2:
+        raise CaseError(f"{key}.mesh", item.mesh, "is a 3D key; use 'polygon' in 2D")
+    if item.offset is not None:
+        _check_length(f"{key}.offset", item.offset, dim)
+    item.mesh = str((base_directory / item.mesh).resolve())
 
 
 def _check_length(key: str, vector, length: int) -> None:

@@ -53,6 +53,11 @@ class Region(_Strict):
     pressure: float | None = Field(
         None, gt=0.0, description="Compressible fluid: initial absolute pressure [Pa]; default atmospheric_pressure"
     )
+    mesh: str | None = Field(
+        None, min_length=1, description="3D: a closed triangle mesh (STL, OBJ, PLY), relative to the case file"
+    )
+    scale: float = Field(1.0, gt=0.0, description="mesh: factor on its coordinates (0.001 for millimetres)")
+    offset: Vector | None = Field(None, description="mesh: translation after the scaling [m]")
 
 
 class Wall(_Strict):
@@ -61,6 +66,20 @@ class Wall(_Strict):
     open: list[Face] = Field(default_factory=list, description="Faces of the box left open")
     polyline: Annotated[list[Vector], Field(min_length=2)] | None = Field(
         None, description="2D: an open wall line; the fluid is on its left-hand side [m]"
+    )
+    polygon: Annotated[list[Vector], Field(min_length=3)] | None = Field(
+        None, description="2D: a closed wall line, a container (fluid inside) or with obstacle an obstacle [m]"
+    )
+    mesh: str | None = Field(
+        None,
+        min_length=1,
+        description="3D: a triangle mesh (STL, OBJ, PLY), relative to the case file: closed, a container (fluid "
+        "inside) or with obstacle an obstacle; open, a plate with the fluid on the side its normals point to",
+    )
+    scale: float = Field(1.0, gt=0.0, description="mesh: factor on its coordinates (0.001 for millimetres)")
+    offset: Vector | None = Field(None, description="mesh: translation after the scaling [m]")
+    obstacle: bool = Field(
+        False, description="box, polygon or closed mesh: a solid body with the fluid outside it, not a container"
     )
     motion: str | None = Field(None, description="Name of a [motions.*] entry")
 

@@ -6,7 +6,7 @@ from scipy.spatial import cKDTree
 from pycpm.case.errors import CaseError
 from pycpm.generation.fill import fill_regions
 from pycpm.case.schema import Case
-from pycpm.generation.walls import MIN_SEPARATION, WallParticles, build_wall, surface_distance
+from pycpm.generation.walls import MIN_SEPARATION, WallParticles, build_wall, clearance, surface_distance
 from pycpm.neighbours import cell_order, find_neighbours
 from pycpm.operators.weights import influence_radius
 from pycpm.particles import Kind, ParticleSet
@@ -40,8 +40,11 @@ def build_particles(case: Case) -> ParticleSet:
         solid = np.concatenate(positions)
         solid_normal = np.concatenate(normals)
         keep = _clear_of_walls(fluid_position, solid, solid_normal, spacing)
-        for wall in case.walls:
-            keep &= surface_distance(wall, fluid_position, dim) >= MIN_SEPARATION * spacing * (1.0 - 1e-9)
+        for wall, built in zip(case.walls, built_walls):
+            if (wall.box is not None and not wall.obstacle) or wall.polyline is not None:
+                keep &= surface_distance(wall, fluid_position, dim) >= MIN_SEPARATION * spacing * (1.0 - 1e-9)
+            else:
+                keep &= clearance(built, fluid_position) >= MIN_SEPARATION * spacing * (1.0 - 1e-9)
         fluid_position, fluid_region = fluid_position[keep], fluid_region[keep]
     if len(fluid_position) == 0:
         raise CaseError(

@@ -28,6 +28,7 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 
 from pycpm.case.schema import Case, Region
+from pycpm.generation.mesh import read_mesh
 from pycpm.generation.walls import box_lattice
 
 
@@ -49,17 +50,23 @@ class Lattice:
 def case_lattice(case: Case) -> Lattice:
     """The lattice of the first box wall (its wall particles' lattice), else nodes at i L0."""
     spacing, dim = case.particle_spacing, case.dimensions
-    container = next((wall for wall in case.walls if wall.box is not None), None)
+    container = next((wall for wall in case.walls if wall.box is not None and not wall.obstacle), None)
     if container is None:
         return Lattice(np.zeros(dim), np.full(dim, spacing))
     box = np.asarray(container.box, dtype=float)
     return Lattice(box[0], box_lattice(box, spacing)[1])
 
 
-def lattice_nodes(region: Region, lattice: Lattice) -> np.ndarray:
-    """Integer lattice indices (m, dim) of the nodes inside a region."""
+def lattice_nodes(region: Region, lattice: Lattice, spacing: float) -> np.ndarray:
+    """Integer lattice indices (m, dim) of the nodes inside a region (a mesh: inside its closed surface by trimesh's
+    ray test, a node on its surface inside where the surface faces up along an axis, as low < x <= high in a
+    box)."""
+    mesh = None
     if region.box is not None:
         low, high = np.asarray(region.box[0]), np.asarray(region.box[1])
+    elif region.mesh is not None:
+        mesh = read_mesh(region.mesh, "regions.mesh", region.scale, region.offset, spacing, closed=True)
+        low, high = mesh.bounds
     else:
         vertices = np.asarray(region.polygon)
         low, high = vertices.min(axis=0), vertices.max(axis=0)
@@ -71,6 +78,8 @@ def lattice_nodes(region: Region, lattice: Lattice) -> np.ndarray:
     nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(first))
     if region.box is not None:
         return nodes
+    if mesh is not None:  # Shifted by -1e-3 L0 on every axis: a node on the mesh's upper faces is in, as in a box
+        return nodes[mesh.contains(lattice.position(nodes) - 1e-3 * spacing)]
     inside = PolygonPath(np.asarray(region.polygon)).contains_points(lattice.position(nodes))
     return nodes[inside]
 
@@ -113,7 +122,7 @@ def fill_regions(case: Case) -> tuple[np.ndarray, np.ndarray]:
     lattice = case_lattice(case)
     found = []
     for region in case.regions:
-        nodes = lattice_nodes(region, lattice)
+        nodes = lattice_nodes(region, lattice, case.particle_spacing)
         conform = region.conform and len(nodes)
         found.append(conformed_positions(region, nodes, lattice) if conform else lattice.position(nodes))
     # A later region takes over the lattice nodes (nearest nodes, for conformed columns) of earlier ones.

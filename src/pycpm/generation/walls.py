@@ -11,6 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pycpm.case.schema import Wall
+from pycpm.generation.mesh import edge_samples, merged, read_mesh, segment_samples, triangle_samples
 
 #: Dummy layers outside the wall layer: two, covering r_e = 2.1 L0 (seed §3.4).
 DUMMY_LAYERS = 2
@@ -27,13 +28,121 @@ class WallParticles:
 
 
 def build_wall(wall: Wall, spacing: float, dim: int) -> WallParticles:
-    if wall.box is not None:
+    """The particles of ``wall``: a box container and a polyline on their own lattices, any other shape (a
+    polygon, a mesh, an obstacle box) sampled on its surface with dummies on a lattice (:func:`_sampled`)."""
+    if wall.box is not None and not wall.obstacle:
         return _box_container(np.asarray(wall.box, float), set(wall.open), spacing, dim)
-    return _polyline(np.asarray(wall.polyline, float), spacing)
+    if wall.polyline is not None:
+        return _polyline(np.asarray(wall.polyline, float), spacing)
+    position, normal = surface_samples(wall, spacing, dim)
+    return _sampled(position, normal, spacing)
+
+
+def encloses(wall: Wall, spacing: float) -> bool:
+    """Whether ``wall`` is a closed container: a box without open faces, a polygon or a closed mesh, not an
+    obstacle."""
+    if wall.obstacle or wall.polyline is not None:
+        return False
+    if wall.box is not None:
+        return not wall.open
+    return wall.polygon is not None or wall_mesh(wall, spacing).is_watertight
+
+
+def opens(wall: Wall, spacing: float) -> bool:
+    """Whether ``wall`` leaves the fluid a way out: a polyline, a box with open faces, an open mesh."""
+    if wall.polyline is not None:
+        return True
+    if wall.box is not None:
+        return bool(wall.open)
+    return wall.mesh is not None and not wall_mesh(wall, spacing).is_watertight
+
+
+def wall_mesh(wall: Wall, spacing: float):
+    """The checked mesh of a ``mesh`` wall (mesh.read_mesh: closed where it is an obstacle)."""
+    return read_mesh(wall.mesh, f"walls.{wall.name}.mesh", wall.scale, wall.offset, spacing, wall.obstacle)
+
+
+def surface_samples(wall: Wall, spacing: float, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall particles on the surface of a polygon, mesh or obstacle-box wall, with unit normals into the solid:
+    out of a container, into an obstacle, and against the normals of an open mesh (its fluid side)."""
+    sign = -1.0 if wall.obstacle else 1.0
+    if dim == 2:
+        vertices = np.asarray(wall.polygon if wall.polygon is not None else _box_corners(wall.box), float)
+        x, y = vertices.T
+        if np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)) < 0:
+            vertices = vertices[::-1]  # Counter-clockwise: the outward normal of an edge d is (d_y, -d_x)
+        points, edge = segment_samples(vertices, spacing)
+        direction = np.roll(vertices, -1, axis=0) - vertices
+        outward = np.column_stack([direction[:, 1], -direction[:, 0]]) / np.linalg.norm(direction, axis=1)[:, None]
+        return merged(points, sign * outward[edge], spacing, MIN_SEPARATION * spacing)
+    if wall.mesh is not None:
+        mesh = wall_mesh(wall, spacing)
+        if not mesh.is_watertight:
+            sign = -1.0  # A plate: the fluid on its normals' side
+    else:
+        import trimesh
+
+        low, high = np.asarray(wall.box, float)
+        mesh = trimesh.creation.box(bounds=[low, high])
+    normals = sign * mesh.face_normals
+    points, face = triangle_samples(mesh.triangles, spacing)
+    position, normal = merged(points, normals[face], spacing, MIN_SEPARATION * spacing)
+    # Edges the triangles' lattices leave bare: their samples farther than COVERED L0 from every point so far
+    points, face = edge_samples(mesh.triangles, spacing)
+    bare = cKDTree(position).query(points)[0] > COVERED * spacing
+    if not bare.any():
+        return position, normal
+    position = np.concatenate([position, points[bare]])
+    return merged(position, np.concatenate([normal, normals[face[bare]]]), spacing, MIN_SEPARATION * spacing)
+
+
+def _box_corners(box) -> np.ndarray:
+    (x0, y0), (x1, y1) = box
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+
+
+#: A point of a mesh's surface farther than this (in L0) from every lattice sample lies on a bare edge; a square
+#: lattice of L0 leaves at most L0 / sqrt(2).
+COVERED = 0.75
+#: Slabs of the dummy lattice are built this many nodes thick along the first axis (memory).
+SLAB = 64
+
+
+def _sampled(position: np.ndarray, normal: np.ndarray, spacing: float) -> WallParticles:
+    """Wall particles ``position`` with ``normal`` (into the solid) and dummies on the solid side: the nodes of a
+    lattice of L0 (on the lowest wall particle's lattice) whose nearest wall particle s has them at a depth
+    (x - s) . n_s from MIN_SEPARATION L0 to DUMMY_LAYERS L0 and which lie at least MIN_SEPARATION L0 from every
+    wall particle (a node on a face's plane, between its wall particles, is not a dummy).
+    Edges and corners are covered as faces are: the lattice fills the solid side, whatever its shape."""
+    reach = (DUMMY_LAYERS + 0.5) * spacing
+    tree = cKDTree(position)
+    low = position.min(axis=0) - (DUMMY_LAYERS + 1) * spacing  # Nodes on the lowest wall particle's lattice
+    high = position.max(axis=0) + reach
+    counts = np.ceil((high - low) / spacing).astype(np.int64) + 1
+    dummies, nearest = [], []
+    for start in range(0, counts[0], SLAB):
+        axes = [np.arange(start, min(start + SLAB, counts[0]))] + [np.arange(n) for n in counts[1:]]
+        nodes = low + np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(counts)) * spacing
+        distance, index = tree.query(nodes, distance_upper_bound=reach)
+        near = np.isfinite(distance)
+        nodes, distance, index = nodes[near], distance[near], index[near]
+        depth = np.einsum("pd,pd->p", nodes - position[index], normal[index])
+        keep = (depth >= MIN_SEPARATION * spacing * (1 - 1e-9)) & (depth <= DUMMY_LAYERS * spacing * (1 + 1e-9))
+        keep &= distance >= MIN_SEPARATION * spacing * (1 - 1e-9)
+        dummies.append(nodes[keep])
+        nearest.append(index[keep])
+    return WallParticles(position, normal, np.concatenate(dummies), np.concatenate(nearest).astype(np.int64))
+
+
+def clearance(built: WallParticles, points: np.ndarray) -> np.ndarray:
+    """How far ``points`` lie on the fluid side of a sampled wall: -(x - s) . n_s for the nearest wall particle
+    s (at a surface's convex edge, where n_s is the mean of its faces', less than the distance to it)."""
+    _, nearest = cKDTree(built.wall_position).query(points)
+    return -np.einsum("pd,pd->p", points - built.wall_position[nearest], built.normal[nearest])
 
 
 def surface_distance(wall: Wall, points: np.ndarray, dim: int) -> np.ndarray:
-    """Distance from points to the wall's surface: its closed faces, or its polyline."""
+    """Distance from points to the surface of a box container (its closed faces) or a polyline wall."""
     if wall.polyline is not None:
         distance, _, _ = _nearest_on_polyline(points, np.asarray(wall.polyline, float))
         return distance

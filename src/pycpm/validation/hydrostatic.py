@@ -1,6 +1,7 @@
-"""Hydrostatics: water at rest in an open tank (built-in cases ``hydrostatic`` and, in 3D, ``hydrostatic-3d``).
+"""Hydrostatics: water at rest in a tank (built-in cases ``hydrostatic`` and, in 3D, ``hydrostatic-3d`` and the
+mesh tanks ``hydrostatic-cylinder`` and ``hydrostatic-chamfered``).
 
-Checks: the pressure along the vertical line through the tank's centre grows at rho g
+Checks: the pressure along the vertical line through the bottom probe (the tank's centre) grows at rho g
 (fitted slope within 1 %) and is rho g (H - z) there (RMS within 2 % of rho g H);
 the bottom pressure is rho g H within 2 %, H = 0.2 m the filled depth (the top
 particle layer, where the PPE imposes atmospheric pressure); the water stays still
@@ -43,7 +44,7 @@ def run_case(name: str, overrides: list[str], resolution: str, out: Path) -> Val
     summary = simulation.run(progress=False, on_step=record)
     probes = read_probes(out)
     p = simulation.particles
-    axis = np.mean(case.walls[0].box, axis=0)[:-1]  # The tank's vertical centre line
+    axis = np.asarray(next(q.position for q in case.probes if q.name == "P_bottom"))[:-1]  # The vertical centre line
     horizontal = np.linalg.norm(p.position[:, :-1] - axis, axis=1)
     column = (p.kind == Kind.FLUID) & (horizontal <= case.particle_spacing)
     height, gauge = p.position[column, -1], p.pressure[column] - case.atmospheric_pressure
