@@ -24,9 +24,13 @@ def test_cases_lists_builtin_cases(capsys):
         assert name in out
 
 
+#: Cases whose tanks are too large for the spacings below (SPHERIC Test 2's 3.22 m tank: 1.5e6 particles at 0.01 m).
+COARSER = {"spheric-dam-break-3d": 0.04}
+
+
 @pytest.mark.parametrize("name", sorted(builtin_cases()))
 def test_every_builtin_case_builds_at_coarse_resolution(name):
-    loaded = load_case(name, ["particle_spacing=0.01"])
+    loaded = load_case(name, [f"particle_spacing={COARSER.get(name, 0.01)}"])
     particles = build_particles(loaded.case)
     assert particles.count(0) > 0
 
@@ -173,7 +177,8 @@ def test_fixed_step_beyond_eq13_warns(tmp_path, capsys):
 def test_plot_writes_probe_figures_a_snapshot_and_an_animation(name, tmp_path, capsys):
     """Every built-in case, run briefly at a coarse spacing, gives its figures and a valid animation."""
     out = tmp_path / "run"
-    sets = ["--set", "particle_spacing=0.02", "--set", "end_time=0.03", "--set", "output.snapshot_interval=0.005"]
+    sets = ["--set", f"particle_spacing={COARSER.get(name, 0.02)}", "--set", "end_time=0.03"]
+    sets += ["--set", "output.snapshot_interval=0.005"]
     sets += ["--set", "output.probe_interval=0.005"]
     assert main(["run", name, "--out", str(out), "--threads", "1", *sets]) == 0
     capsys.readouterr()

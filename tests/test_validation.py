@@ -26,6 +26,8 @@ from pycpm.validation.sloshing import measured_period, theory_period
         "u-tube-air",
         "u-tube-air-open",
         "hydrostatic-3d",
+        "hydrostatic-chamfered",
+        "sloshing-cylinder",
         "dam-break-3d",
         "sloshing-modes-3d",
     ],

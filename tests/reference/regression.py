@@ -29,13 +29,17 @@ OVERRIDES = {
     "dam-break-3d": ["particle_spacing=0.02", "end_time=0.25"],  # Through the far-wall impact
     "hydrostatic": ["particle_spacing=0.005", "end_time=0.2"],
     "hydrostatic-3d": ["particle_spacing=0.02", "end_time=0.4"],
+    "hydrostatic-chamfered": ["particle_spacing=0.02", "end_time=0.2"],
+    "hydrostatic-cylinder": ["particle_spacing=0.02", "end_time=0.2"],
     "lobovsky-dam-break": ["particle_spacing=0.025", "end_time=0.5"],  # Through the first impact (t = 0.45 s)
     "seawall": ["particle_spacing=0.02", "time_step.max=0.004", "end_time=0.3"],
     "sloshing-2d": ["particle_spacing=0.01", "end_time=0.8"],
     "sloshing-3d": ["particle_spacing=0.02", "time_step.fixed=0.002", "end_time=0.2"],
+    "sloshing-cylinder": ["particle_spacing=0.02", "end_time=0.3"],
     "sloshing-long": ["particle_spacing=0.01", "end_time=0.6"],
     "sloshing-modes-3d": ["particle_spacing=0.02", "end_time=0.2"],
     "sloshing-release": ["particle_spacing=0.01", "end_time=0.4"],
+    "spheric-dam-break-3d": ["particle_spacing=0.04", "end_time=0.05"],
     "tank-acceleration": ["particle_spacing=0.005", "end_time=0.4"],
     "tank-tilt": ["particle_spacing=0.005", "end_time=0.5"],
     "u-tube-air": ["particle_spacing=0.01", "end_time=0.15"],

@@ -18,8 +18,10 @@ from pycpm.validation import (
     seawall,
     sloshing,
     sloshing_3d,
+    sloshing_cylinder,
     sloshing_modes_3d,
     sloshing_stability,
+    spheric_dam_break_3d,
     tank_acceleration,
     tank_tilt,
     u_tube_air,
@@ -46,7 +48,9 @@ VALIDATIONS = {
     "dam-break-3d": dam_break_3d,
     "sloshing-modes-3d": sloshing_modes_3d,
     "sloshing-3d": sloshing_3d,
+    "sloshing-cylinder": sloshing_cylinder,
     "lobovsky-dam-break": lobovsky,
+    "spheric-dam-break-3d": spheric_dam_break_3d,
 }
 
 __all__ = ["VALIDATIONS"]

@@ -8,11 +8,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def figure(path: Path, title: str, panels) -> Path:
-    """``panels``: (x label, y label, [(x, y, label), ...]); the first series is drawn as a line,
-    series labelled as data (Martin & Moyce, ...) as markers."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4.5), squeeze=False)
-    for ax, (xlabel, ylabel, series) in zip(axes[0], panels):
+def figure(path: Path, title: str, panels, columns: int | None = None) -> Path:
+    """``panels``: (x label, y label, [(x, y, label), ...]), in rows of ``columns`` (default: one row); the
+    first series is drawn as a line, series labelled as data (Martin & Moyce, ...) as markers."""
+    columns = columns or len(panels)
+    rows = -(-len(panels) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(6 * columns, 4.5 * rows), squeeze=False)
+    for ax in axes.ravel()[len(panels) :]:
+        ax.set_visible(False)
+    for ax, (xlabel, ylabel, series) in zip(axes.ravel(), panels):
         for x, y, label in series:
             if "Moyce" in label or "data" in label:
                 ax.plot(x, y, "o", label=label, markerfacecolor="none")
