@@ -15,7 +15,7 @@ The rest is the geometry a wall needs from any surface, 3D triangles or a 2D clo
   the grid of its legs, so a box's faces give the particles of the ``box`` wall; :func:`merged` joins the
   copies of one point that neighbouring triangles give and averages their distinct normals (an edge of a box
   gets the mean of its two faces' normals), then drops points closer than MIN_SEPARATION L0 to one kept;
-- :func:`segment_samples`: the same along a closed polygon's edges (2D).
+- :func:`segment_samples`: points along segments, a closed polygon's edges (2D) or a mesh's triangle edges.
 """
 
 import functools
@@ -139,30 +139,16 @@ def triangle_samples(vertices: np.ndarray, spacing: float) -> tuple[np.ndarray, 
     return np.concatenate(points), np.concatenate(faces)
 
 
-def edge_samples(vertices: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points along every edge of triangles ``vertices`` (f, 3, 3), each in round(length / L0) intervals (at least
-    one), and each point's triangle: the lattice of :func:`triangle_samples` puts only gcd(n1, n2) + 1 points on
-    a triangle's third edge (a thin fan triangle of a cylinder's lid: its two ends)."""
-    start, end = vertices.reshape(-1, 3), np.roll(vertices, -1, axis=1).reshape(-1, 3)
+def segment_samples(start: np.ndarray, end: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points along the segments ``start``-``end`` (k, dim), each in round(length / L0) intervals (at least one),
+    ends included, and each point's segment. On a closed polygon's edges these are its wall particles; on a mesh's
+    triangle edges they fill what :func:`triangle_samples` leaves bare: its lattice puts only gcd(n1, n2) + 1
+    points on a triangle's third edge (a thin fan triangle of a cylinder's lid: its two ends)."""
     intervals = np.maximum(1, np.rint(np.linalg.norm(end - start, axis=1) / spacing)).astype(np.int64)
-    edge = np.repeat(np.arange(len(start)), intervals + 1)
-    fraction = (np.arange(edge.size) - np.repeat(np.cumsum(intervals + 1) - intervals - 1, intervals + 1)) / intervals[
-        edge
-    ]
-    return start[edge] + fraction[:, None] * (end[edge] - start[edge]), edge // 3
-
-
-def segment_samples(vertices: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points along the closed polygon ``vertices`` (k, 2), each edge in round(length / L0) intervals (at least
-    one), and each point's edge; the vertices are points of both their edges."""
-    start, end = vertices, np.roll(vertices, -1, axis=0)
-    intervals = np.maximum(1, np.rint(np.linalg.norm(end - start, axis=1) / spacing)).astype(np.int64)
-    points, edges = [], []
-    for k, n in enumerate(intervals):
-        fraction = np.arange(n + 1)[:, None] / n
-        points.append(start[k] + fraction * (end[k] - start[k]))
-        edges.append(np.full(n + 1, k))
-    return np.concatenate(points), np.concatenate(edges)
+    segment = np.repeat(np.arange(len(start)), intervals + 1)
+    first = np.cumsum(intervals + 1) - (intervals + 1)  # Each segment's first point
+    fraction = (np.arange(segment.size) - first[segment]) / intervals[segment]
+    return start[segment] + fraction[:, None] * (end[segment] - start[segment]), segment
 
 
 def merged(points: np.ndarray, normals: np.ndarray, spacing: float, separation: float):

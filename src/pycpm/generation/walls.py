@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pycpm.case.schema import Wall
-from pycpm.generation.mesh import edge_samples, merged, read_mesh, segment_samples, triangle_samples
+from pycpm.generation.mesh import merged, read_mesh, segment_samples, triangle_samples
 
 #: Dummy layers outside the wall layer: two, covering r_e = 2.1 L0 (seed §3.4).
 DUMMY_LAYERS = 2
@@ -71,7 +71,7 @@ def surface_samples(wall: Wall, spacing: float, dim: int) -> tuple[np.ndarray, n
         x, y = vertices.T
         if np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)) < 0:
             vertices = vertices[::-1]  # Counter-clockwise: the outward normal of an edge d is (d_y, -d_x)
-        points, edge = segment_samples(vertices, spacing)
+        points, edge = segment_samples(vertices, np.roll(vertices, -1, axis=0), spacing)
         direction = np.roll(vertices, -1, axis=0) - vertices
         outward = np.column_stack([direction[:, 1], -direction[:, 0]]) / np.linalg.norm(direction, axis=1)[:, None]
         return merged(points, sign * outward[edge], spacing, MIN_SEPARATION * spacing)
@@ -88,7 +88,9 @@ def surface_samples(wall: Wall, spacing: float, dim: int) -> tuple[np.ndarray, n
     points, face = triangle_samples(mesh.triangles, spacing)
     position, normal = merged(points, normals[face], spacing, MIN_SEPARATION * spacing)
     # Edges the triangles' lattices leave bare: their samples farther than COVERED L0 from every point so far
-    points, face = edge_samples(mesh.triangles, spacing)
+    corners = mesh.triangles
+    points, edge = segment_samples(corners.reshape(-1, 3), np.roll(corners, -1, axis=1).reshape(-1, 3), spacing)
+    face = edge // 3
     bare = cKDTree(position).query(points)[0] > COVERED * spacing
     if not bare.any():
         return position, normal
