@@ -33,12 +33,17 @@ MESHES = {
 
 
 def _case3d(walls, regions, **keys):
+    return _case(3, walls, regions, **keys)
+
+
+def _case(dimensions, walls, regions, **keys):
+    """Water in ``regions`` among ``walls`` at L0 = SPACING, in 2D or 3D; ``keys``: further case keys."""
     return {
-        "name": "mesh",
-        "dimensions": 3,
+        "name": "geometry",
+        "dimensions": dimensions,
         "particle_spacing": SPACING,
-        "end_time": 0.02,
-        "gravity": [0.0, 0.0, -9.81],
+        "end_time": 0.05,
+        "gravity": [0.0] * (dimensions - 1) + [-9.81],
         "fluids": {"water": {"density": 1000.0, "viscosity": 1e-3}},
         "regions": regions,
         "walls": walls,
@@ -92,16 +97,7 @@ def test_mesh_walls_leave_no_gap_larger_than_a_spacing(name, obstacle, tmp_path)
 
 
 def _case2d(walls, regions, **keys):
-    return {
-        "name": "polygon",
-        "dimensions": 2,
-        "particle_spacing": SPACING,
-        "end_time": 0.05,
-        "gravity": [0.0, -9.81],
-        "fluids": {"water": {"density": 1000.0, "viscosity": 1e-3}},
-        "regions": regions,
-        "walls": walls,
-    } | keys
+    return _case(2, walls, regions, **keys)
 
 
 BLOCK = [[0.3, 0.0], [0.5, 0.0], [0.5, 0.12], [0.3, 0.12]]

@@ -8,7 +8,7 @@ import numpy as np
 
 from pycpm.case.errors import CaseError
 from pycpm.case.schema import Case, Rotation, Table, Translation
-from pycpm.generation.mesh import MIN_THICKNESS, read_mesh
+from pycpm.case.meshes import MIN_THICKNESS, read_mesh
 
 #: Least numerics.surface_blend in 3D (see physics.free_surface.surface_fraction).
 SURFACE_BLEND_3D = 0.95

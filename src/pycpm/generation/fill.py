@@ -28,7 +28,7 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 
 from pycpm.case.schema import Case, Region
-from pycpm.generation.mesh import read_mesh
+from pycpm.case.meshes import read_mesh
 from pycpm.generation.walls import box_lattice
 
 

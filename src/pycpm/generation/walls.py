@@ -11,7 +11,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pycpm.case.schema import Wall
-from pycpm.generation.mesh import merged, read_mesh, segment_samples, triangle_samples
+from pycpm.case.meshes import read_mesh
+from pycpm.generation.surface import merged, segment_samples, triangle_samples
 
 #: Dummy layers outside the wall layer: two, covering r_e = 2.1 L0 (seed §3.4).
 DUMMY_LAYERS = 2

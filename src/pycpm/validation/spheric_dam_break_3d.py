@@ -40,9 +40,9 @@ def measured() -> dict[str, np.ndarray]:
 
 def relative_rms(t: np.ndarray, simulated: np.ndarray, t_data: np.ndarray, data: np.ndarray, end: float) -> float:
     """RMS of the simulated minus the measured series (the simulation interpolated to the data's times, up to
-    ``end``) over the RMS of the measured one."""
+    ``end``; a dry gauge, no water in its column, reads 0) over the RMS of the measured one."""
     keep = t_data <= min(end, t[-1])
-    difference = np.interp(t_data[keep], t, simulated) - data[keep]
+    difference = np.interp(t_data[keep], t, np.nan_to_num(simulated, nan=0.0)) - data[keep]
     return float(np.sqrt(np.mean(difference**2)) / np.sqrt(np.mean(data[keep] ** 2)))
 
 
