@@ -25,7 +25,7 @@ def test_cases_lists_builtin_cases(capsys):
 
 
 #: Cases whose tanks are too large for the spacings below (SPHERIC Test 2's 3.22 m tank: 1.5e6 particles at 0.01 m).
-COARSER = {"spheric-dam-break-3d": 0.04}
+COARSER = {"spheric-dam-break-3d": 0.05}
 
 
 @pytest.mark.parametrize("name", sorted(builtin_cases()))

@@ -28,6 +28,7 @@ from pycpm.validation.sloshing import measured_period, theory_period
         "hydrostatic-3d",
         "hydrostatic-chamfered",
         "sloshing-cylinder",
+        "spheric-dam-break-3d",
         "dam-break-3d",
         "sloshing-modes-3d",
     ],

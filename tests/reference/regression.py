@@ -39,7 +39,7 @@ OVERRIDES = {
     "sloshing-long": ["particle_spacing=0.01", "end_time=0.6"],
     "sloshing-modes-3d": ["particle_spacing=0.02", "end_time=0.2"],
     "sloshing-release": ["particle_spacing=0.01", "end_time=0.4"],
-    "spheric-dam-break-3d": ["particle_spacing=0.04", "end_time=0.05"],
+    "spheric-dam-break-3d": ["particle_spacing=0.05", "end_time=0.1"],
     "tank-acceleration": ["particle_spacing=0.005", "end_time=0.4"],
     "tank-tilt": ["particle_spacing=0.005", "end_time=0.5"],
     "u-tube-air": ["particle_spacing=0.01", "end_time=0.15"],

@@ -7,9 +7,9 @@ holds the pressures P1-P8 on the box and the heights H1-H4, H1-H3 in the tank at
 column is wetted first, at 0.22 s, nearest the reservoir). Checks at full resolution: the heights H2, H3 and
 H4 within 15 % RMS of the measured ones over 0-6 s (RMS of the difference over the RMS of the measured
 height), and the pressure at P1 (the front face, 0.021 m up) at the impact within 25 % of its measured
-peak (the largest value over 0.3-0.7 s, both series as sampled, 1 ms). The coarse run (to 1 s) checks the
-arrival: the first time H3 passes 0.02 m within 0.05 s of the measured 0.22 s and P1's impact peak within
-a factor 2 of the measured one. H1, behind the box, and P2-P8 are drawn and reported, not checked.
+peak (the largest value over 0.3-0.7 s, both series as sampled, 1 ms). The coarse run (L0 = 0.05 m, to
+0.6 s, sampled every 2 ms; in CI) checks the arrival, the first time H3 passes 0.02 m within 0.05 s of the
+measured 0.218 s, and P1's impact peak within 25 %. H1, behind the box, and P2-P8 are drawn and reported, not checked.
 """
 
 import time
@@ -24,7 +24,10 @@ from pycpm.simulation import Simulation
 from pycpm.validation.plotting import figure
 from pycpm.validation.report import Check, Validation
 
-RESOLUTIONS = {"coarse": ["particle_spacing=0.04", "end_time=1.0"], "full": ["particle_spacing=0.02", "end_time=6.0"]}
+RESOLUTIONS = {
+    "coarse": ["particle_spacing=0.05", "end_time=0.6", "output.probe_interval=0.002"],
+    "full": ["particle_spacing=0.02", "end_time=6.0"],
+}
 HEIGHT_TOLERANCE = 0.15
 PEAK_TOLERANCE = 0.25
 IMPACT = (0.3, 0.7)  # The window of P1's first impact [s]
@@ -72,27 +75,11 @@ def run(resolution: str, out: Path) -> Validation:
             checks.append(
                 Check(f"{gauge}: RMS error over 0-{end:g} s / RMS measured", error, HEIGHT_TOLERANCE, "", "MARIN")
             )
-        checks.append(
-            Check(
-                "P1 impact peak / measured - 1",
-                peak / measured_peak - 1.0,
-                PEAK_TOLERANCE,
-                "",
-                f"{measured_peak:.0f} Pa",
-            )
-        )
     else:
         lag = arrival(t, probes["H3"]) - arrival(td, data["H3"])
         checks.append(Check("H3 arrival - measured [s]", lag, 0.05, "s", f"{arrival(td, data['H3']):.3f} s"))
-        checks.append(
-            Check(
-                "log2(P1 impact peak / measured)",
-                float(np.log2(peak / measured_peak)),
-                1.0,
-                "",
-                f"{measured_peak:.0f} Pa",
-            )
-        )
+    relative = peak / measured_peak - 1.0
+    checks.append(Check("P1 impact peak / measured - 1", relative, PEAK_TOLERANCE, "", f"{measured_peak:.0f} Pa"))
     path = figure(
         out / "spheric-dam-break-3d.png",
         "SPHERIC Test 2 (Kleefsman et al. 2005)",
