@@ -1,6 +1,8 @@
 """Walls, obstacles and regions from meshes (3D) and closed polygons (2D): the particles they give, and the
 messages for bad meshes."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
@@ -238,3 +240,35 @@ def test_a_polygon_walls_faces_point_into_its_solid(obstacle):
     nearest = np.argmin(np.linalg.norm(built.wall_position - [0.2, 0.0], axis=1))
     np.testing.assert_allclose(face.normal, built.normal[nearest], atol=1e-12)
     np.testing.assert_allclose(face.normal, [0.0, 1.0] if obstacle else [0.0, -1.0], atol=1e-12)
+
+
+def test_a_mesh_tank_rolls_and_pitches_rigidly_and_keeps_its_water(tmp_path):
+    # The chamfered prismatic tank of hydrostatic-chamfered under a roll-and-pitch motion as the seed's §5.2
+    # case's: its wall particles move as one rigid body and no water leaves it (a closed tank: the run fails).
+    import tomllib
+    from importlib import resources
+
+    folder = resources.files("pycpm.cases")
+    data = tomllib.loads((folder / "hydrostatic-chamfered.toml").read_text())
+    data |= {"particle_spacing": SPACING, "end_time": 0.1, "time_step": {"fixed": 0.005}, "probes": []}
+    data["walls"][0]["motion"] = "rock"
+    data["motions"] = {
+        "rock": {
+            "type": "rotation",
+            "pivot": [0.2, 0.1, 0.0],
+            "roll": {"amplitude": 4.0, "omega": 6.0},
+            "pitch": {"amplitude": 4.0, "omega": 6.0, "phase": 3.14159},
+        }
+    }
+    simulation = Simulation(validate_case(data, "", Path(str(folder))), tmp_path)
+    assert simulation.run(progress=False).status == "completed"
+    particles = simulation.particles  # Reordered by cell during the run, initial positions with them
+    solid = particles.kind != Kind.FLUID
+    before, after = particles.initial_position[solid], particles.position[solid]
+    pairs = np.random.default_rng(0).integers(0, len(before), (500, 2))
+
+    def distances(x):
+        return np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1)
+
+    np.testing.assert_allclose(distances(after), distances(before), atol=1e-12)
+    assert np.abs(after - before).max() > 0.005  # It turned
