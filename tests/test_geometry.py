@@ -113,7 +113,7 @@ BLOCK = [[0.3, 0.0], [0.5, 0.0], [0.5, 0.12], [0.3, 0.12]]
     ],
     ids=["polygon", "box"],
 )
-def test_water_stays_out_of_a_submerged_block_and_rests_on_it(obstacle, tmp_path):
+def test_water_stays_out_of_a_submerged_block_and_rests_on_it(obstacle, tmp_path, capsys):
     case = validate_case(
         _case2d(
             [{"name": "tank", "box": [[0.0, 0.0], [0.8, 0.4]], "open": ["top"]}, obstacle],
@@ -131,6 +131,7 @@ def test_water_stays_out_of_a_submerged_block_and_rests_on_it(obstacle, tmp_path
         return (x > 0.3 - 0.5 * SPACING) & (x < 0.5 + 0.5 * SPACING) & (y < 0.12 + 0.5 * SPACING)
 
     assert not in_block(particles.position[fluid]).any()
+    assert "obstacle 'block' overlaps fluid regions" in capsys.readouterr().err  # The water box covers it
     block = particles.wall == particles.wall_names.index("block")
     assert in_block(particles.position[block & (particles.kind == Kind.DUMMY)]).all()
     summary = simulation.run(progress=False)

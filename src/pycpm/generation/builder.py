@@ -1,5 +1,7 @@
 """From a validated case to the initial ParticleSet: fluid fill, walls, masses (Eq. 9)."""
 
+import sys
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -44,7 +46,10 @@ def build_particles(case: Case) -> ParticleSet:
             if (wall.box is not None and not wall.obstacle) or wall.polyline is not None:
                 keep &= surface_distance(wall, fluid_position, dim) >= MIN_SEPARATION * spacing * (1.0 - 1e-9)
             else:
-                keep &= clearance(built, fluid_position) >= MIN_SEPARATION * spacing * (1.0 - 1e-9)
+                depth = clearance(built, fluid_position)
+                keep &= depth >= MIN_SEPARATION * spacing * (1.0 - 1e-9)
+                if wall.obstacle:
+                    _say_overlap(wall.name, fluid_region[depth < 0.0])
         fluid_position, fluid_region = fluid_position[keep], fluid_region[keep]
     if len(fluid_position) == 0:
         raise CaseError(
@@ -112,6 +117,18 @@ def build_particles(case: Case) -> ParticleSet:
     except ValueError as error:
         raise CaseError("particle_spacing", spacing, f"leaves isolated particles: {error}") from None
     return particles
+
+
+def _say_overlap(obstacle: str, regions: np.ndarray) -> None:
+    """Say which regions an obstacle overlaps (their lattice nodes inside it are left empty, as a wall's solid
+    side is)."""
+    if regions.size:
+        counts = ", ".join(f"regions[{r}]: {n}" for r, n in zip(*np.unique(regions, return_counts=True)))
+        print(
+            f"pycpm: note: obstacle '{obstacle}' overlaps fluid regions; their lattice nodes inside it are left empty "
+            f"({counts})",
+            file=sys.stderr,
+        )
 
 
 def _trimmed(moving: WallParticles, others: list[WallParticles], spacing: float, name: str) -> WallParticles:
