@@ -8,7 +8,7 @@ import numpy as np
 
 from pycpm.case.errors import CaseError
 from pycpm.case.schema import Case, Rotation, Table, Translation
-from pycpm.case.meshes import MIN_THICKNESS, read_mesh
+from pycpm.case.meshes import MIN_THICKNESS, region_mesh, wall_mesh
 
 #: Least numerics.surface_blend in 3D (see physics.free_surface.surface_fraction).
 SURFACE_BLEND_3D = 0.95
@@ -57,7 +57,7 @@ def check_case(case: Case, base_directory: Path) -> None:
         if region.mesh is not None:
             if region.conform:
                 raise CaseError(f"{key}.conform", True, "applies to box and polygon regions, not to a mesh")
-            read_mesh(region.mesh, f"{key}.mesh", region.scale, region.offset, case.particle_spacing, closed=True)
+            region_mesh(region, case.particle_spacing, f"{key}.mesh")
         elif region.box is not None:
             _check_box(f"{key}.box", region.box, dim)
         else:
@@ -90,7 +90,7 @@ def check_case(case: Case, base_directory: Path) -> None:
             if wall.obstacle and min(np.subtract(wall.box[1], wall.box[0])) < MIN_THICKNESS * case.particle_spacing:
                 raise CaseError(f"{key}.box", wall.box, f"an obstacle must be at least {MIN_THICKNESS:g} L0 thick")
         elif wall.mesh is not None:
-            read_mesh(wall.mesh, f"{key}.mesh", wall.scale, wall.offset, case.particle_spacing, wall.obstacle)
+            wall_mesh(wall, case.particle_spacing, f"{key}.mesh")
         else:
             line = "polyline" if wall.polyline is not None else "polygon"
             vertices = getattr(wall, line)
@@ -175,14 +175,14 @@ def particle_estimate(case: Case) -> int:
             fluid += 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / spacing**2
     for region in case.regions:
         if region.mesh is not None:
-            fluid += _region_mesh(case, region).volume / spacing**dim
+            fluid += region_mesh(region, spacing).volume / spacing**dim
     solid = 0.0
     for wall in case.walls:
         if wall.polyline is not None or wall.polygon is not None:
             line = np.asarray(wall.polyline if wall.polyline is not None else wall.polygon + wall.polygon[:1])
             solid += 3 * float(np.sum(np.linalg.norm(np.diff(line, axis=0), axis=1))) / spacing
         elif wall.mesh is not None:
-            solid += 3 * _wall_mesh(case, wall).area / spacing**2
+            solid += 3 * wall_mesh(wall, spacing).area / spacing**2
         else:
             size = np.subtract(wall.box[1], wall.box[0])
             faces = sum(np.prod(np.delete(size, a)) for a in range(dim)) * 2  # Every face, open or not
@@ -190,18 +190,10 @@ def particle_estimate(case: Case) -> int:
     return int(fluid + solid)
 
 
-def _region_mesh(case: Case, region):
-    return read_mesh(region.mesh, "regions.mesh", region.scale, region.offset, case.particle_spacing, closed=True)
-
-
-def _wall_mesh(case: Case, wall):
-    return read_mesh(wall.mesh, f"walls.{wall.name}.mesh", wall.scale, wall.offset, case.particle_spacing, False)
-
-
-def _corners(case: Case, item, mesh_of) -> np.ndarray:
+def _corners(item, mesh_of) -> np.ndarray:
     """Points that span a region or wall: its box corners, vertices, or mesh bounds."""
     if item.mesh is not None:
-        return mesh_of(case, item).bounds
+        return mesh_of(item).bounds
     shape = next(getattr(item, k) for k in ("box", "polygon", "polyline") if getattr(item, k, None) is not None)
     return np.asarray(shape, float)
 
@@ -222,9 +214,9 @@ def _check_size(case: Case) -> None:
 
 def _check_probes_inside(case: Case) -> None:
     """Every probe with a position lies within the box of the walls and regions, widened by r_e."""
-    points = [_corners(case, r, _region_mesh) for r in case.regions] + [
-        _corners(case, w, _wall_mesh) for w in case.walls
-    ]
+    spacing = case.particle_spacing
+    points = [_corners(r, lambda m: region_mesh(m, spacing)) for r in case.regions]
+    points += [_corners(w, lambda m: wall_mesh(m, spacing)) for w in case.walls]
     every = np.concatenate(points)
     margin = 2.1 * case.particle_spacing
     low, high = every.min(axis=0) - margin, every.max(axis=0) + margin

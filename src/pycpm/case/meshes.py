@@ -73,6 +73,17 @@ def read_mesh(path: str, key: str, scale: float, offset, spacing: float, closed:
     return mesh
 
 
+def wall_mesh(wall, spacing: float, key: str | None = None):
+    """The checked mesh of a ``mesh`` wall (closed where it is an obstacle); ``key`` names it in messages."""
+    key = key or f"walls.{wall.name}.mesh"
+    return read_mesh(wall.mesh, key, wall.scale, wall.offset, spacing, wall.obstacle)
+
+
+def region_mesh(region, spacing: float, key: str = "regions.mesh"):
+    """The checked mesh of a ``mesh`` region (closed)."""
+    return read_mesh(region.mesh, key, region.scale, region.offset, spacing, closed=True)
+
+
 @functools.lru_cache(maxsize=16)
 def _file(path: str, key: str):
     """The mesh of a file as read (one read per file and run; callers get copies)."""

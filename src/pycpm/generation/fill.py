@@ -28,7 +28,7 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 
 from pycpm.case.schema import Case, Region
-from pycpm.case.meshes import read_mesh
+from pycpm.case.meshes import region_mesh
 from pycpm.generation.walls import box_lattice
 
 
@@ -65,7 +65,7 @@ def lattice_nodes(region: Region, lattice: Lattice, spacing: float) -> np.ndarra
     if region.box is not None:
         low, high = np.asarray(region.box[0]), np.asarray(region.box[1])
     elif region.mesh is not None:
-        mesh = read_mesh(region.mesh, "regions.mesh", region.scale, region.offset, spacing, closed=True)
+        mesh = region_mesh(region, spacing)
         low, high = mesh.bounds
     else:
         vertices = np.asarray(region.polygon)

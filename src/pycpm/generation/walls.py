@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pycpm.case.schema import Wall
-from pycpm.case.meshes import read_mesh
+from pycpm.case.meshes import wall_mesh
 from pycpm.generation.surface import merged, segment_samples, triangle_samples
 
 #: Dummy layers outside the wall layer: two, covering r_e = 2.1 L0 (seed §3.4).
@@ -56,11 +56,6 @@ def opens(wall: Wall, spacing: float) -> bool:
     if wall.box is not None:
         return bool(wall.open)
     return wall.mesh is not None and not wall_mesh(wall, spacing).is_watertight
-
-
-def wall_mesh(wall: Wall, spacing: float):
-    """The checked mesh of a ``mesh`` wall (mesh.read_mesh: closed where it is an obstacle)."""
-    return read_mesh(wall.mesh, f"walls.{wall.name}.mesh", wall.scale, wall.offset, spacing, wall.obstacle)
 
 
 def surface_samples(wall: Wall, spacing: float, dim: int) -> tuple[np.ndarray, np.ndarray]:

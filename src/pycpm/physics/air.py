@@ -231,8 +231,9 @@ def pocket_period(
     counts = neighbours.offsets[rows + 1] - neighbours.offsets[rows]
     slots = np.arange(counts.sum()) + np.repeat(neighbours.offsets[rows] - (np.cumsum(counts) - counts), counts)
     first, second = np.repeat(np.arange(rows.size), counts), local[neighbours.indices[slots]]
-    pairs = second >= 0  # Both air
-    graph = sparse.coo_matrix((np.ones(pairs.sum()), (first[pairs], second[pairs])), shape=(rows.size,) * 2)
+    pairs = second >= 0  # Both air; the pairs stay in row order, so they are the rows of a CSR graph as they come
+    starts = np.concatenate([[0], np.cumsum(np.bincount(first[pairs], minlength=rows.size))])
+    graph = sparse.csr_matrix((np.ones(pairs.sum()), second[pairs], starts), shape=(rows.size,) * 2)
     _, label = csgraph.connected_components(graph, directed=False)
     count = np.bincount(label)
     interface = np.bincount(label, phases.layer[rows] == 0.5)
