@@ -3,13 +3,17 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test test-all validate bench
+.PHONY: demo test test-all validate bench setup-mpi
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test,pardiso]"
 	touch $@
+
+# MPI, PETSc with hypre and MUMPS, mpi4py and petsc4py (the petsc-* solvers, mpiexec runs).
+setup-mpi: $(VENV)/.installed
+	VENV=$(VENV) sh scripts/setup-mpi.sh
 
 demo: $(VENV)/.installed
 	$(BIN)/pycpm run dam-break --out runs/dam-break

@@ -27,6 +27,7 @@ def _systems():
 
 
 SYSTEMS = _systems()
+ITERATIVE = {"amg", "petsc-hypre", "petsc-gamg"}  # Checked at 1e-4 by the registry
 
 
 def test_the_registry_has_the_paper_solvers():
@@ -37,16 +38,17 @@ def test_the_registry_has_the_paper_solvers():
 @pytest.mark.parametrize("solver_name", [name for name, reason in available_solvers().items() if not reason])
 @pytest.mark.parametrize("system_name", sorted(SYSTEMS))
 def test_every_available_solver_solves_the_same_systems(solver_name, system_name):
-    # Direct solvers and the GMRES baseline to 1e-8; AMG to its physics-tied 1e-4 (see solvers.py).
+    # Direct solvers and the GMRES baseline to 1e-8; the AMG-preconditioned ones to their physics-tied 1e-4
+    # (see solvers.py).
     system = SYSTEMS[system_name]
     solver = get_solver(solver_name)
     x = solve(solver, system.matrix, system.rhs)
     residual = np.linalg.norm(system.matrix @ x - system.rhs) / np.linalg.norm(system.rhs)
-    limit = 1e-4 if solver.name == "amg" else 1e-8  # auto: below 4000 unknowns, the direct solver
+    limit = 1e-4 if solver.name in ITERATIVE else 1e-8  # auto: below 4000 unknowns, the direct solver
     assert getattr(solver, "residual_limit", 1e-8) == limit
     assert residual < limit
     reference = scipy.sparse.linalg.spsolve(system.matrix.tocsc(), system.rhs)
-    agreement = 1e-4 if solver.name == "amg" else 1e-6
+    agreement = 1e-4 if solver.name in ITERATIVE else 1e-6
     np.testing.assert_allclose(x, reference, rtol=agreement, atol=agreement * np.abs(reference).max())
 
 
@@ -60,7 +62,7 @@ def test_two_right_hand_sides_solve_as_two_systems(solver_name):
     assert both.shape == right.shape
     for column in range(2):
         alone = scipy.sparse.linalg.spsolve(system.matrix.tocsc(), right[:, column])
-        agreement = 1e-4 if solver_name == "amg" else 1e-6
+        agreement = 1e-4 if solver_name in ITERATIVE else 1e-6
         np.testing.assert_allclose(both[:, column], alone, rtol=agreement, atol=agreement * np.abs(alone).max())
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from pycpm.case import CaseError, builtin_cases, load_case
 from pycpm.linalg import SolverUnavailable, get_solver
-from pycpm.parallel import ThreadCountError, check_threads, set_threads
+from pycpm.parallel import ThreadCountError, check_threads, launched_processes, set_threads
 from pycpm.plots import plot_final_state
 from pycpm.simulation import Simulation
 
@@ -16,6 +16,15 @@ EXIT_CASE_ERROR = 2
 def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    processes = launched_processes()
+    if processes > 1:
+        print(
+            f"pycpm: error: started as {processes} MPI processes, but a run is not decomposed over processes yet: "
+            "each would run the whole case into the same folder; start one process (--threads N for the cores of "
+            "one machine)",
+            file=sys.stderr,
+        )
+        return EXIT_CASE_ERROR
     try:
         return args.command(args)
     except CaseError as error:

@@ -1,11 +1,30 @@
 """The process settings the step runs under: the thread count of the parallel kernels (Numba) and of MKL
-(Pardiso), set together; OpenBLAS kept on one thread; freed memory kept for the next step's arrays."""
+(Pardiso), set together; OpenBLAS kept on one thread; freed memory kept for the next step's arrays; the
+number of MPI processes a launcher started."""
 
 import ctypes
 import ctypes.util
+import os
 import sys
 
 import numba
+
+
+#: What MPI launchers set in each process they start: Open MPI's mpiexec, MPICH's Hydra (and Intel MPI), Slurm.
+LAUNCHER_SIZES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_NTASKS")
+
+
+def launched_processes() -> int:
+    """How many processes the MPI launcher that started this one started (1 without a launcher).
+
+    Read from the launcher's environment, so that a run started by ``mpiexec`` is told apart without
+    importing MPI.
+    """
+    for name in LAUNCHER_SIZES:
+        value = os.environ.get(name, "")
+        if value.isdigit():
+            return int(value)
+    return 1
 
 
 def available_threads() -> int:

@@ -160,7 +160,9 @@ class Output(_Strict):
 
 
 class Numerics(_Strict):
-    linear_solver: str = Field("auto", description="PPE solver: auto, pardiso, superlu, amg, gmres")
+    linear_solver: str = Field(
+        "auto", description="PPE solver: auto, pardiso, superlu, amg, gmres, petsc-hypre, petsc-gamg, petsc-mumps"
+    )
     time_integration: Literal["euler", "verlet"] = Field(
         "euler",
         description="Positions of the step: the seed's r* = r + dt v* and r = r^n + dt v (euler), or the half "

@@ -94,4 +94,4 @@ def _advice(solver) -> str:
 
 
 def _load_builtin() -> None:
-    from pycpm.linalg import solvers  # noqa: F401  (registers the built-in solvers)
+    from pycpm.linalg import petsc, solvers  # noqa: F401  (register the built-in and the PETSc solvers)

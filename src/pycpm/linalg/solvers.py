@@ -128,6 +128,7 @@ class Amg:
         from pycpm.linalg import multigrid  # Imports PyAMG (a core dependency) only when this solver is chosen
 
         self._multigrid = multigrid
+        self.iterations: list[int] = []  # BiCGStab iterations per right-hand side of the last solve
 
     def solve(self, matrix, rhs, initial_guess=None, limits=None):
         cycle = self._multigrid.VCycle(self._multigrid.classical_levels(matrix.tocsr()))
@@ -137,8 +138,13 @@ class Amg:
         guesses = np.zeros_like(columns) if initial_guess is None else initial_guess.reshape(columns.shape)
         tolerances = _tolerances(self.relative_tolerance, limits, columns.shape[1])
         solution = np.zeros_like(columns)
+        self.iterations = [0] * columns.shape[1]
         for k in range(columns.shape[1]):  # The registry checks each column's residual
             if columns[:, k].any():
+
+                def count(_, k=k):
+                    self.iterations[k] += 1
+
                 solution[:, k], _ = scipy.sparse.linalg.bicgstab(
                     operator,
                     columns[:, k],
@@ -147,6 +153,7 @@ class Amg:
                     atol=0.0,
                     maxiter=self.max_iterations,
                     M=preconditioner,
+                    callback=count,
                 )
         return solution.reshape(rhs.shape)
 
