@@ -128,6 +128,45 @@ def test_sensor_face_of_box_and_polyline_walls():
     assert face.room == pytest.approx(np.linalg.norm(b - a))
 
 
+def test_sensor_face_of_mesh_walls_is_the_flat_facet_with_its_normal_into_the_solid():
+    tank = load_case("hydrostatic-chamfered").case
+    side, end, chamfer = (sensor_face(tank, point) for point in ([0.2, 0.0, 0.1], [0.4, 0.1, 0.1], [0.37, 0.1, 0.03]))
+    assert side.wall == "tank" and side.face.startswith("triangle ")
+    np.testing.assert_allclose(side.normal, [0.0, -1.0, 0.0], atol=1e-12)
+    assert side.room == pytest.approx(0.2)  # The side's facet: 0.1 m down to the floor's edge
+    np.testing.assert_allclose(end.normal, [1.0, 0.0, 0.0], atol=1e-12)
+    assert end.room == pytest.approx(0.08)  # The end face runs from z = 0.06 to 0.24 m between its chamfers
+    np.testing.assert_allclose(chamfer.normal, [np.sqrt(0.5), 0.0, -np.sqrt(0.5)], atol=1e-12)
+    assert chamfer.room == pytest.approx(0.06 * np.sqrt(2.0))
+    for face in (side, end, chamfer):
+        np.testing.assert_allclose(face.tangents @ face.tangents.T, np.eye(2), atol=1e-12)
+        np.testing.assert_allclose(face.tangents @ face.normal, 0.0, atol=1e-12)
+    assert sensor_face(tank, [0.2, 0.1, 0.1]) is None  # In the water
+    spheric = load_case("spheric-dam-break-3d").case
+    front = sensor_face(spheric, [0.8245, 0.4745, 0.021], "box")
+    np.testing.assert_allclose(front.normal, [-1.0, 0.0, 0.0], atol=1e-12)  # Into the obstacle
+    assert front.room == pytest.approx(0.042)  # 0.021 m above the floor's edge of the face
+
+
+def test_mesh_wall_sensors_read_rho_g_depth_and_a_facet_too_small_is_refused(tmp_path):
+    sensors = {
+        "M_side": ([0.2, 0.0, 0.1], 0.1),
+        "M_end": ([0.4, 0.1, 0.1], 0.1),
+        "M_chamfer": ([0.37, 0.1, 0.03], 0.17),
+    }
+    probes = [{"name": k, "type": "pressure", "position": v[0], "diameter": 0.01} for k, v in sensors.items()]
+    case = case_with(
+        "hydrostatic-chamfered", probes, particle_spacing=0.02, end_time=0.004, output__probe_interval=0.002
+    )
+    assert Simulation(case, tmp_path).run(progress=False).status == "completed"
+    readings = read_probes(tmp_path)
+    for name, (_, depth) in sensors.items():
+        assert readings[name][-1] == pytest.approx(RHO_G * depth, rel=5e-3), name
+    too_wide = [{"name": "wide", "type": "pressure", "position": [0.37, 0.1, 0.03], "diameter": 0.1}]
+    with pytest.raises(CaseError, match="at most 0.0848528 m fits"):
+        case_with("hydrostatic-chamfered", too_wide, particle_spacing=0.02)
+
+
 # (d) What the case checks refuse, with the key, the value and what is allowed.
 
 BAD = [

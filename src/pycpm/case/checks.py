@@ -8,7 +8,7 @@ import numpy as np
 
 from pycpm.case.errors import CaseError
 from pycpm.case.schema import Case, Rotation, Table, Translation
-from pycpm.case.meshes import MIN_THICKNESS, region_mesh, wall_mesh
+from pycpm.case.meshes import MIN_THICKNESS, region_mesh, solid_sign, wall_mesh
 
 #: Least numerics.surface_blend in 3D (see physics.free_surface.surface_fraction).
 SURFACE_BLEND_3D = 0.95
@@ -261,7 +261,7 @@ class WallFace:
 
 def wall_faces(case: Case, point, wall: str | None = None) -> list[WallFace]:
     """Every closed face of the case's walls (or of the wall called ``wall``) with the foot of ``point`` on it,
-    nearest first: a box's faces, a polyline's or polygon's segments (a mesh wall has none here)."""
+    nearest first: a box's faces, a polyline's or polygon's segments, a mesh's nearest flat facet."""
     dim, point = case.dimensions, np.asarray(point, float)
     found = []
     for item in case.walls:
@@ -300,7 +300,32 @@ def wall_faces(case: Case, point, wall: str | None = None) -> list[WallFace]:
                 room = 2.0 * min(along, length - along)
                 distance = float(np.linalg.norm(point - foot))
                 found.append(WallFace(item.name, f"segment {k}", foot, normal, tangent[None], room, distance))
+        elif item.mesh is not None and dim == 3:
+            found.append(_mesh_face(item, point, case.particle_spacing))
     return sorted(found, key=lambda f: f.distance)
+
+
+def _mesh_face(wall, point: np.ndarray, spacing: float) -> WallFace:
+    """The foot of ``point`` on a mesh wall, on its nearest triangle (trimesh.proximity.closest_point): the normal
+    into the solid, and as room twice the distance from the foot to the edge of the flat facet (the coplanar
+    neighbouring triangles, trimesh's ``facets``) that holds the triangle."""
+    import trimesh
+
+    mesh = wall_mesh(wall, spacing)
+    feet, distances, triangles = trimesh.proximity.closest_point(mesh, point[None])
+    foot, triangle = feet[0], int(triangles[0])
+    facet = next((faces for faces in mesh.facets if triangle in faces), np.array([triangle]))
+    edges = np.sort(mesh.faces[facet][:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    start, end = mesh.vertices[unique[counts == 1]].transpose(1, 0, 2)  # The facet's outline
+    direction = end - start
+    along = np.clip(np.einsum("ed,ed->e", foot - start, direction) / np.einsum("ed,ed->e", direction, direction), 0, 1)
+    room = 2.0 * float(np.linalg.norm(start + along[:, None] * direction - foot, axis=1).min())
+    normal = solid_sign(wall, mesh) * mesh.face_normals[triangle]
+    first = mesh.triangles[triangle][1] - mesh.triangles[triangle][0]
+    first /= np.linalg.norm(first)
+    tangents = np.stack([first, np.cross(normal, first)])
+    return WallFace(wall.name, f"triangle {triangle}", foot, normal, tangents, room, float(distances[0]))
 
 
 def _solid_on_the_right(wall) -> np.ndarray:

@@ -79,6 +79,12 @@ def wall_mesh(wall, spacing: float, key: str | None = None):
     return read_mesh(wall.mesh, key, wall.scale, wall.offset, spacing, wall.obstacle)
 
 
+def solid_sign(wall, mesh) -> float:
+    """The sign that turns the (outward) face normals of a mesh wall's ``mesh`` into normals into its solid: +1 for a
+    closed container, -1 for an obstacle and for an open mesh (a plate, its fluid on its normals' side)."""
+    return 1.0 if mesh.is_watertight and not wall.obstacle else -1.0
+
+
 def region_mesh(region, spacing: float, key: str = "regions.mesh"):
     """The checked mesh of a ``mesh`` region (closed)."""
     return read_mesh(region.mesh, key, region.scale, region.offset, spacing, closed=True)

@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pycpm.case.schema import Wall
-from pycpm.case.meshes import wall_mesh
+from pycpm.case.meshes import solid_sign, wall_mesh
 from pycpm.generation.surface import merged, segment_samples, triangle_samples
 
 #: Dummy layers outside the wall layer: two, covering r_e = 2.1 L0 (seed §3.4).
@@ -73,8 +73,7 @@ def surface_samples(wall: Wall, spacing: float, dim: int) -> tuple[np.ndarray, n
         return merged(points, sign * outward[edge], spacing, MIN_SEPARATION * spacing)
     if wall.mesh is not None:
         mesh = wall_mesh(wall, spacing)
-        if not mesh.is_watertight:
-            sign = -1.0  # A plate: the fluid on its normals' side
+        sign = solid_sign(wall, mesh)
     else:
         import trimesh
 
