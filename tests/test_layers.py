@@ -18,6 +18,7 @@ LAYERS = [
         "run",
         [
             "pycpm.stepping",
+            "pycpm.decomposition",
             "pycpm.checkpoint",
             "pycpm.outputs",
             "pycpm.simulation",

@@ -54,13 +54,15 @@ def test_a_warm_start_from_the_solution_takes_no_iteration(system, name):
     solver = get_solver(name)
     cold = solve(solver, system.matrix, system.rhs)
     np.testing.assert_allclose(cold, reference, atol=1e-4 * np.abs(reference).max())
-    if name != "petsc-mumps":
-        assert solver.iterations[0] >= 1
-        solve(solver, system.matrix, system.rhs, initial_guess=reference)
+    assert solver.iterations[0] >= 1
+    warm = solve(solver, system.matrix, system.rhs, initial_guess=reference)
+    if name == "petsc-mumps":  # A direct solve takes no guess
+        np.testing.assert_allclose(warm, reference, atol=1e-10 * np.abs(reference).max())
+    else:
         assert solver.iterations == [0]
 
 
-def _mpiexec(ranks: int) -> tuple[list[str], dict]:
+def mpiexec_command(ranks: int) -> tuple[list[str], dict]:
     """The mpiexec command for ``ranks`` processes on this machine, and its environment (Open MPI as root, and more
     ranks than cores)."""
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
@@ -82,7 +84,7 @@ def test_rows_over_ranks_solve_the_one_process_system(system, ranks, tmp_path):
         shape=matrix.shape,
         rhs=system.rhs,
     )
-    command, env = _mpiexec(ranks)
+    command, env = mpiexec_command(ranks)
     script = Path(__file__).parent / "mpi" / "ppe_rows.py"
     run = subprocess.run(
         [*command, sys.executable, str(script), str(tmp_path / "system.npz"), str(tmp_path / "x.npz")],
@@ -121,7 +123,7 @@ def test_a_run_under_an_mpi_launcher_is_refused_before_it_writes(tmp_path):
 
 @needs_petsc
 def test_mpiexec_of_a_run_says_why_it_stops(tmp_path):
-    command, env = _mpiexec(2)
+    command, env = mpiexec_command(2)
     run = subprocess.run(
         [*command, sys.executable, "-m", "pycpm.cli", "run", "hydrostatic", "--out", str(tmp_path / "run")],
         env=env,

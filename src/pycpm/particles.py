@@ -26,7 +26,8 @@ class ParticleSet:
     of the wall particle its pressure is taken from; -1 elsewhere.
     ``initial_position`` and ``initial_normal`` are where a wall or dummy particle
     was, and its normal, at t = 0: a moving wall's particles are placed from them
-    by its motion (:mod:`pycpm.motion`).
+    by its motion (:mod:`pycpm.motion`). ``ident``, in a run decomposed over processes, is each row's
+    particle number in the whole run (None in one process); it moves with its row.
     """
 
     position: np.ndarray
@@ -44,6 +45,7 @@ class ParticleSet:
     initial_normal: np.ndarray
     fluid_names: tuple[str, ...] = ()
     wall_names: tuple[str, ...] = ()
+    ident: np.ndarray | None = None
 
     def __post_init__(self):
         n = self.position.shape[0]

@@ -72,7 +72,7 @@ class PetscSolver:
             comm=comm,
         )
         ksp = self._ksp(matrix, comm)
-        columns = rhs.reshape(local, -1)
+        columns = rhs.reshape(local, 1 if rhs.ndim == 1 else rhs.shape[1])  # A rank may hold no row
         guesses = None if initial_guess is None else initial_guess.reshape(columns.shape)
         wanted = [0.0] * columns.shape[1] if limits is None else list(limits)
         solution = np.zeros_like(columns, dtype=np.float64)
@@ -81,7 +81,7 @@ class PetscSolver:
         try:
             for k in range(columns.shape[1]):
                 b.setArray(columns[:, k])
-                ksp.setInitialGuessNonzero(guesses is not None)
+                ksp.setInitialGuessNonzero(guesses is not None and self.ksp_type != "preonly")  # MUMPS: none
                 if guesses is None:
                     x.set(0.0)
                 else:

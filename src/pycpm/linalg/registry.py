@@ -63,7 +63,7 @@ def solve(solver, matrix: scipy.sparse.csr_matrix, rhs: np.ndarray, initial_gues
     ``limits`` (one per column, None for the solver's own) loosens the accepted relative
     residual of a column that needs less accuracy; an iterative solver then stops earlier.
     """
-    if matrix.shape[0] == 0:
+    if matrix.shape[0] == 0 and not getattr(solver, "collective", False):  # A collective solver's ranks all call it
         return np.zeros(rhs.shape)
     columns = 1 if rhs.ndim == 1 else rhs.shape[1]
     wanted = np.array([0.0 if w is None else float(w) for w in ([None] * columns if limits is None else limits)])
@@ -75,8 +75,7 @@ def solve(solver, matrix: scipy.sparse.csr_matrix, rhs: np.ndarray, initial_gues
         ) from error
     # The solver's own limit (for ``auto``: of the solver that took this system), loosened where asked.
     accepted = np.maximum(getattr(solver, "residual_limit", RESIDUAL_TOLERANCE), wanted)
-    scale = np.linalg.norm(rhs.reshape(len(rhs), -1), axis=0)
-    residual = np.linalg.norm((matrix @ x - rhs).reshape(len(rhs), -1), axis=0) / np.where(scale > 0, scale, 1.0)
+    residual = getattr(solver, "relative_residual", relative_residual)(matrix, x, rhs)
     if not np.all(np.isfinite(x)) or not np.all(residual <= accepted):
         worst = int(np.argmax(residual / accepted))
         raise SolverError(
@@ -84,6 +83,13 @@ def solve(solver, matrix: scipy.sparse.csr_matrix, rhs: np.ndarray, initial_gues
             f"on a {matrix.shape[0]}-unknown PPE; {_advice(solver)}"
         )
     return x
+
+
+def relative_residual(matrix, x: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """||A x - b|| / ||b|| per column (1 for a zero b). A solver whose rows are spread over processes measures it
+    over the rows it holds instead (its own ``relative_residual``)."""
+    scale = np.linalg.norm(rhs.reshape(len(rhs), -1), axis=0)
+    return np.linalg.norm((matrix @ x - rhs).reshape(len(rhs), -1), axis=0) / np.where(scale > 0, scale, 1.0)
 
 
 def _advice(solver) -> str:

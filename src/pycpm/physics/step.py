@@ -68,7 +68,7 @@ class StepDiagnostics:
     pocket_period: float = math.inf  # air.pocket_period at the step's r* and p^n [s]
 
 
-_DIAGNOSTIC_ARRAYS = ("surface", "wet", "fluid_neighbours")
+DIAGNOSTIC_ARRAYS = ("surface", "wet", "fluid_neighbours")
 
 
 class TimeStepper:
@@ -102,7 +102,7 @@ class TimeStepper:
         The clock, step count, timers, the last step's diagnostics and the viscous operators the next
         step reuses; :meth:`restore` puts them back into a stepper built on the same particles."""
         d = self.diagnostics
-        arrays = {f"diagnostics.{name}": getattr(d, name) for name in _DIAGNOSTIC_ARRAYS}
+        arrays = {f"diagnostics.{name}": getattr(d, name) for name in DIAGNOSTIC_ARRAYS}
         if self.viscous_operators is not None:
             neighbours, coefficients = self.viscous_operators
             arrays |= {
@@ -134,7 +134,7 @@ class TimeStepper:
         self.model = replace(self.model, numerics=numerics, liquid_height=values["liquid_height"])
         self.times = StepTimes(values["time_solver"], values["time_other"])
         self.diagnostics = StepDiagnostics(
-            **{name: arrays[f"diagnostics.{name}"] for name in _DIAGNOSTIC_ARRAYS},
+            **{name: arrays[f"diagnostics.{name}"] for name in DIAGNOSTIC_ARRAYS},
             unknowns=values["unknowns"],
             density_error=values["density_error"],
             unfitted_fraction=values["unfitted_fraction"],
@@ -196,7 +196,7 @@ class TimeStepper:
         order = cell_order(p.position, self.radius)
         p.reorder(order)
         d = self.diagnostics
-        for name in _DIAGNOSTIC_ARRAYS:  # The last step's flags follow their particles
+        for name in DIAGNOSTIC_ARRAYS:  # The last step's flags follow their particles
             values = getattr(d, name)
             if len(values) == len(order):
                 setattr(d, name, values[order])
@@ -208,7 +208,7 @@ class TimeStepper:
         kept = ~leaving
         self.particles.remove(leaving)
         d = self.diagnostics
-        for name in _DIAGNOSTIC_ARRAYS:
+        for name in DIAGNOSTIC_ARRAYS:
             values = getattr(d, name)
             if len(values) == len(kept):
                 setattr(d, name, values[kept])
@@ -305,6 +305,10 @@ class TimeStepper:
         column = model.liquid_height if density > 0 else 0.0
         return air.pocket_period(neighbours, phases, vented, gamma_p, model.spacing, density, column)
 
+    def _largest_fluid_speed(self, velocity: np.ndarray, fluid: np.ndarray) -> float:
+        """The largest speed of the ``fluid`` rows (the shifting's U; a decomposed stepper takes it over all ranks)."""
+        return integration.largest_speed(velocity, fluid)
+
     def _clamp(self) -> float | None:
         """The least gauge pressure kept after the solve: zero (with air, absolute zero), or None."""
         if not self.model.numerics.clamp_negative_pressure:
@@ -354,7 +358,7 @@ class TimeStepper:
             correction = two_phase_gradient(around.coefficients, neighbours, potential, around.weights)
             integration.add_scaled(p.position, fluid, -dt * dt, correction)
         if numerics.shifting > 0:
-            speed = integration.largest_speed(p.velocity, fluid)
+            speed = self._largest_fluid_speed(p.velocity, fluid)
             scales = ShiftScales(speed, self.model.spacing, self.radius, numerics.shifting, dt)
             pairs = (neighbours.offsets, neighbours.indices)
             p.position += shifting(p.position, fluid, around.near_surface, pairs, scales)

@@ -1,0 +1,320 @@
+"""The time step decomposed over MPI processes: slabs along x, a halo recomputed redundantly, one PETSc PPE.
+
+Each rank owns the particles of one slab of x (the cuts put equal particle counts in each slab,
+from a histogram summed over the ranks) and holds, besides them, every particle within
+``halo_width`` of its slab: the halo. It runs the serial :class:`~pycpm.physics.step.TimeStepper`
+on owned and halo particles together, so that no stage of the step needs another message, with
+three exceptions:
+
+- the PPE: each rank gives the rows of its owned unknowns, their columns numbered over all ranks,
+  to one distributed PETSc system (:meth:`pycpm.linalg.petsc.PetscSolver.solve_rows`), and its
+  halo's unknowns take their owners' solution;
+- the largest fluid speed of the shifting (Lind et al. 2012), and the time step's bound, are taken
+  over all ranks;
+- after each step the halo particles take their owners' state.
+
+What an owned particle computes in a step depends only on particles within a few influence radii,
+one per stage of the step that reads a neighbour's result of an earlier stage (the predictor's
+viscous term, r*, the free surface, wet walls and the surface band, the Taylor fit, the PPE rows'
+neighbours' roles, the pressure gradient, the corrector's neighbour terms, shifting and the wall
+clearance), each reaching less than r_e. On the dam break over 2 ranks, 20 steps (``MARGIN`` added):
+a halo of 1.9 r_e leaves owned velocities 2e-5 off, 2.9 r_e 7e-11, 3.9 r_e round-off (1e-15);
+``HALO_HOPS`` = 5 radii are taken. Owned particles therefore step as they do in one process (to
+round-off: the sums run in another order); the halo's outer particles do not, and take their
+owners' state after each step.
+
+Which particles a rank holds is fixed between repartitions, which come on the steps where the
+serial stepper reorders its particles by cell (``numerics.reorder_interval``), so that the one
+stage that keeps something from the last step (the viscous operators) is recomputed on the same
+steps as in one process; and earlier where particles have moved by more than half the halo's
+``MARGIN`` since. A repartition places the cuts anew and sends each particle to its new owner
+(migration) and its halo copies to their holders.
+
+Runs with air are refused: their pockets (``physics.air.pocket_period``, ``open_space``) are
+connected over the whole domain.
+"""
+
+import numpy as np
+
+from pycpm.linalg import get_solver
+from pycpm.linalg.petsc import PetscSolver, petsc_module
+from pycpm.operators import influence_radius
+from pycpm.particles import Kind, ParticleSet
+from pycpm.physics import integration
+from pycpm.physics.step import DIAGNOSTIC_ARRAYS, TimeStepper
+
+#: Influence radii of the halo (module docstring: 3.9 r_e already gives the one-process step).
+HALO_HOPS = 5
+#: Particle spacings added to the halo for the particles' motion between repartitions; a repartition comes
+#: earlier when a particle has moved by half of it.
+MARGIN = 4.0
+#: Bins of the histogram that places the cuts.
+BINS = 4096
+#: The state a halo particle takes from its owner after each step (nearest_wall and ident stay: they are
+#: the rank's own indices and the particle's number).
+_REFRESHED = ("position", "velocity", "pressure", "density", "normal", "mass")
+
+
+def mpi_world():
+    """mpi4py's COMM_WORLD (imported here, so that one-process runs never load MPI)."""
+    petsc_module()  # Initialises MPI through PETSc first, as petsc4py wants
+    from mpi4py import MPI
+
+    return MPI.COMM_WORLD
+
+
+class DecomposedTimeStepper(TimeStepper):
+    """A :class:`TimeStepper` on this rank's slab of ``particles`` and its halo, the PPE solved by the PETSc
+    solver ``solver_name`` over all ranks of ``comm``.
+
+    ``particles`` is the whole run's initial set, the same on every rank; the stepper keeps this rank's rows.
+    """
+
+    def __init__(self, model, particles: ParticleSet, walls, solver_name: str, comm):
+        if np.any(model.per_fluid("compressible").astype(bool)[particles.fluid] & (particles.kind == Kind.FLUID)):
+            raise ValueError("a run with air cannot be decomposed over processes yet: run it in one process")
+        self.comm = comm
+        self.halo_width = HALO_HOPS * influence_radius(model.spacing) + MARGIN * model.spacing
+        whole = particles.select(np.ones(len(particles), bool))
+        whole.ident = np.arange(len(whole))
+        cuts = _cuts(whole.position[:, 0], comm.size)
+        mine = _slab_of(whole.position[:, 0], cuts) == comm.rank
+        local, _, self._owned_idents, self._sent, self._received = self._exchange(whole, mine, {}, cuts)
+        self._mapped = None
+        super().__init__(model, local, walls, "superlu")
+        self.solver = DecomposedSolver(self, solver_name)
+        self._anchor = local.position.copy()  # Rows by increasing ident, as the exchange leaves them
+
+    # What the serial stepper does, over all ranks ------------------------------------------------------
+
+    def step(self, dt: float) -> None:
+        """Repartition where due, the serial step on owned and halo particles, then the halo from its owners."""
+        self._map()
+        moved = np.max(np.linalg.norm(self.particles.position[self._mapped[0]] - self._anchor, axis=1), initial=0.0)
+        due = self.steps % self.model.numerics.reorder_interval == 0
+        if self.steps > 0 and (due or self.comm.allreduce(moved, op=_max()) > 0.5 * MARGIN * self.model.spacing):
+            self._repartition()
+        super().step(dt)
+        self._refresh_halo()
+
+    def time_step_bounds(self) -> dict[str, float]:
+        """Each bound the least over all ranks (halo values are their owners')."""
+        return {name: self.comm.allreduce(value, op=_min()) for name, value in super().time_step_bounds().items()}
+
+    def _largest_fluid_speed(self, velocity: np.ndarray, fluid: np.ndarray) -> float:
+        return self.comm.allreduce(integration.largest_speed(velocity, fluid & self.owned), op=_max())
+
+    # Rows ------------------------------------------------------------------------------------------------
+
+    @property
+    def owned(self) -> np.ndarray:
+        """Which of this rank's rows it owns."""
+        self._map()
+        return self._mapped[2]
+
+    def rows_of(self, idents: np.ndarray) -> np.ndarray:
+        """This rank's rows of the particles numbered ``idents`` (all held here)."""
+        self._map()
+        order, sorted_ident = self._mapped[:2]
+        return order[np.searchsorted(sorted_ident, idents)]
+
+    def _map(self) -> None:
+        """The ident -> row map and the owned rows, rebuilt when the stepper has reordered its rows."""
+        ident = self.particles.ident
+        if self._mapped is None or self._mapped[3] is not ident:
+            order = np.argsort(ident, kind="stable")
+            owned = np.isin(ident, self._owned_idents, assume_unique=True)
+            self._mapped = (order, ident[order], owned, ident)
+
+    def exchange_values(self, values: list[np.ndarray]) -> list[np.ndarray]:
+        """Per-row arrays whose halo rows take the owners' values (the owned rows and the arrays are modified)."""
+        outgoing = [
+            [array[self.rows_of(self._sent[rank])] for array in values] if rank in self._sent else None
+            for rank in range(self.comm.size)
+        ]
+        incoming = self.comm.alltoall(outgoing)
+        for rank, arrays in enumerate(incoming):
+            if arrays is not None:
+                rows = self.rows_of(self._received[rank])
+                for array, received in zip(values, arrays):
+                    array[rows] = received
+        return values
+
+    def _refresh_halo(self) -> None:
+        p, d = self.particles, self.diagnostics
+        arrays = [getattr(p, name) for name in _REFRESHED]
+        arrays += [getattr(d, name) for name in DIAGNOSTIC_ARRAYS if len(getattr(d, name)) == len(p)]
+        self.exchange_values(arrays)
+
+    # Repartition -----------------------------------------------------------------------------------------
+
+    def _repartition(self) -> None:
+        """New cuts from the owned particles' positions; each owned particle sent to its new owner and its halo
+        holders; the viscous operators recomputed (as a reorder does)."""
+        p, d = self.particles, self.diagnostics
+        owned = self.owned
+        histogram_range = (
+            self.comm.allreduce(float(p.position[owned, 0].min(initial=np.inf)), op=_min()),
+            self.comm.allreduce(float(p.position[owned, 0].max(initial=-np.inf)), op=_max()),
+        )
+        counts = np.histogram(p.position[owned, 0], bins=BINS, range=histogram_range)[0]
+        cuts = _cuts_from_histogram(self.comm.allreduce(counts), histogram_range, self.comm.size)
+        carried = {name: getattr(d, name) for name in DIAGNOSTIC_ARRAYS if len(getattr(d, name)) == len(p)}
+        local, extra, self._owned_idents, self._sent, self._received = self._exchange(p, owned, carried, cuts)
+        for name in DIAGNOSTIC_ARRAYS:
+            setattr(d, name, extra.get(name, np.zeros(0, getattr(d, name).dtype)))
+        self.particles = local
+        self.viscous_operators = None
+        self._anchor = local.position.copy()
+        self._mapped = None
+
+    def _exchange(self, particles: ParticleSet, owned: np.ndarray, carried: dict, cuts: np.ndarray):
+        """Send every owned row to each rank whose slab, widened by the halo, holds it. Returns this rank's new set
+        (rows by increasing ident), the ``carried`` arrays for it, its owned idents, and per rank the idents of
+        the halo copies it sends that rank after each step and of those it receives from it."""
+        x, size = particles.position[:, 0], self.comm.size
+        bounds = np.concatenate([[-np.inf], cuts, [np.inf]])
+        owner = _slab_of(x, cuts)
+        outgoing = []
+        for target in range(size):
+            near = owned & (x >= bounds[target] - self.halo_width) & (x < bounds[target + 1] + self.halo_width)
+            rows = np.flatnonzero(near)
+            outgoing.append(_pack(particles, rows, carried, owner[rows] == target))
+        local, extra, mine = _unpack(self.comm.alltoall(outgoing), particles)
+        holder = _slab_of(local.position[:, 0], cuts)  # The new owner (the sender may be the old one)
+        received = [local.ident[(holder == owner_rank) & ~mine] for owner_rank in range(size)]
+        sent = self.comm.alltoall(received)  # What each rank holds of this one's particles as halo copies
+        keep = lambda lists: {rank: idents for rank, idents in enumerate(lists) if len(idents)}  # noqa: E731
+        return local, extra, local.ident[mine], keep(sent), keep(received)
+
+
+class DecomposedSolver:
+    """The PETSc solver ``name`` on the rows of the owned unknowns of a :class:`DecomposedTimeStepper`'s PPE.
+
+    Unknowns are numbered over the ranks in rank order, owned rows first by their local order; a halo column
+    takes its owner's number. The halo's unknowns take the owners' solution.
+    """
+
+    def __init__(self, stepper: DecomposedTimeStepper, name: str):
+        base = get_solver(name)
+        if not isinstance(base, PetscSolver):
+            raise ValueError(f"a run over processes solves its PPE with a PETSc solver (petsc-...), not '{name}'")
+        self.base, self.stepper = base, stepper
+        self.name = f"{base.name} over {stepper.comm.size} processes"
+        self.collective = True  # Every rank takes part in each solve, also one with no owned unknown
+        self.residual_limit = base.residual_limit
+        self._owned_rows = np.zeros(0, bool)
+
+    def solve(self, matrix, rhs, initial_guess=None, limits=None):
+        st, comm = self.stepper, self.stepper.comm
+        particle_of_row = st.last_system.particle_of_row
+        owned = st.owned[particle_of_row]
+        self._owned_rows = owned
+        first = comm.exscan(int(owned.sum())) or 0
+        number = np.full(len(st.particles), -1.0)  # Each particle's unknown number over all ranks, -1: none
+        number[particle_of_row[owned]] = first + np.arange(owned.sum())
+        st.exchange_values([number])
+        rows = matrix.tocsr()[owned]
+        columns = number[particle_of_row[rows.indices]]
+        unnumbered = particle_of_row[rows.indices[columns < 0]]
+        if comm.allreduce(len(unnumbered)):  # Every rank raises, or none
+            where = st.particles.position[unnumbered[0]] if len(unnumbered) else None
+            raise RuntimeError(
+                f"an owned row reaches an unknown that its owner does not solve (on rank {comm.rank}: "
+                f"{len(unnumbered)}, one at {where}): the halo is too thin"
+            )
+        rows = type(rows)(
+            (rows.data, columns.astype(np.int64), rows.indptr), shape=(rows.shape[0], int(comm.allreduce(owned.sum())))
+        )
+        guess = None if initial_guess is None else initial_guess[owned]
+        mine = self.base.solve_rows(rows, rhs[owned], first, guess, limits, petsc_module().COMM_WORLD)
+        solution = np.zeros(rhs.shape)
+        solution[owned] = mine
+        by_particle = np.zeros((len(st.particles),) + rhs.shape[1:])
+        by_particle[particle_of_row] = solution
+        st.exchange_values([by_particle])
+        return by_particle[particle_of_row]
+
+    def relative_residual(self, matrix, x, rhs) -> np.ndarray:
+        """||A x - b|| / ||b|| per column over the owned rows of all ranks."""
+        owned = self._owned_rows
+        columns = lambda a: a.reshape(len(a), -1)[owned]  # noqa: E731
+        squares = np.stack([np.sum(columns(matrix @ x - rhs) ** 2, axis=0), np.sum(columns(rhs) ** 2, axis=0)])
+        residual, scale = np.sqrt(self.stepper.comm.allreduce(squares))
+        return residual / np.where(scale > 0, scale, 1.0)
+
+
+def _min():
+    from mpi4py import MPI
+
+    return MPI.MIN
+
+
+def _max():
+    from mpi4py import MPI
+
+    return MPI.MAX
+
+
+def _cuts(x: np.ndarray, size: int) -> np.ndarray:
+    """Cuts that put equal counts of ``x`` (all particles' x, known to every rank) in ``size`` slabs."""
+    span = (float(x.min()), float(x.max()))
+    return _cuts_from_histogram(np.histogram(x, bins=BINS, range=span)[0], span, size)
+
+
+def _cuts_from_histogram(counts: np.ndarray, span: tuple[float, float], size: int) -> np.ndarray:
+    """The size - 1 cuts at the bin edges nearest to equal shares of the cumulative count."""
+    edges = np.linspace(span[0], span[1], len(counts) + 1)
+    cumulative = np.concatenate([[0], np.cumsum(counts)])
+    shares = cumulative[-1] * np.arange(1, size) / size
+    return edges[np.searchsorted(cumulative, shares)]
+
+
+def _slab_of(x: np.ndarray, cuts: np.ndarray) -> np.ndarray:
+    return np.searchsorted(cuts, x, side="right")
+
+
+def _pack(particles: ParticleSet, rows: np.ndarray, carried: dict, owned_there: np.ndarray) -> dict:
+    """The rows sent to one rank: every array, nearest_wall as an ident, and whether that rank owns each."""
+    arrays = {name: value[rows] for name, value in _arrays(particles).items()}
+    wall = particles.nearest_wall[rows]
+    arrays["nearest_wall"] = np.where(wall >= 0, particles.ident[np.maximum(wall, 0)], -1)
+    arrays |= {f"extra.{name}": value[rows] for name, value in carried.items()}
+    arrays["owned_there"] = owned_there
+    return arrays
+
+
+def _arrays(particles: ParticleSet) -> dict:
+    return {name: value for name, value in vars(particles).items() if isinstance(value, np.ndarray)}
+
+
+def _unpack(incoming: list[dict], like: ParticleSet):
+    """This rank's set from what every rank sent it, by increasing ident; a dummy whose wall particle did not come
+    (the halo's outer edge) is left out. Returns the set, the carried arrays, the owned mask and each row's
+    sender."""
+    names = [name for name in incoming[0] if name != "owned_there"]
+    joined = {name: np.concatenate([packet[name] for packet in incoming]) for name in names}
+    mine = np.concatenate([packet["owned_there"] for packet in incoming])
+    order = np.argsort(joined["ident"], kind="stable")
+    joined = {name: value[order] for name, value in joined.items()}
+    mine = mine[order]
+    ident = joined["ident"]
+    wall = joined["nearest_wall"]
+    has_wall = wall >= 0
+    place = np.searchsorted(ident, wall[has_wall])
+    found = np.zeros(len(ident), bool)
+    found[np.flatnonzero(has_wall)] = (place < len(ident)) & (
+        ident[np.minimum(place, len(ident) - 1)] == wall[has_wall]
+    )
+    keep = ~has_wall | found
+    if not keep[mine].all():
+        raise RuntimeError("an owned dummy particle's wall particle is on no rank near it: the halo is too thin")
+    wall_row = np.full(len(ident), -1)
+    wall_row[np.flatnonzero(has_wall)] = np.minimum(place, len(ident) - 1)
+    joined["nearest_wall"] = wall_row
+    new_row = np.cumsum(keep) - 1
+    joined = {name: value[keep] for name, value in joined.items()}
+    joined["nearest_wall"] = np.where(joined["nearest_wall"] >= 0, new_row[np.maximum(joined["nearest_wall"], 0)], -1)
+    extra = {name.removeprefix("extra."): joined.pop(name) for name in list(joined) if name.startswith("extra.")}
+    local = ParticleSet(**joined, fluid_names=like.fluid_names, wall_names=like.wall_names)
+    return local, extra, mine[keep]

@@ -1,0 +1,79 @@
+"""The time step decomposed over MPI processes (``pycpm.decomposition``) against the one-process step.
+
+Each test runs ``tests/mpi/decomposed_steps.py`` under mpiexec and in one process, both with MUMPS, and
+compares every particle. Skipped where petsc4py does not import, unless PYCPM_REQUIRE_MPI=1 (CI).
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_petsc import needs_petsc, mpiexec_command
+
+SCRIPT = Path(__file__).parent / "mpi" / "decomposed_steps.py"
+
+
+def _steps(tmp_path: Path, ranks: int, case: str, steps: int, *overrides: str) -> dict:
+    out = tmp_path / f"{case}-{ranks}.npz"
+    command, env = mpiexec_command(ranks) if ranks > 1 else ([], None)
+    run = subprocess.run(
+        [*command, sys.executable, str(SCRIPT), case, str(steps), str(out), *overrides],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    return dict(np.load(out))
+
+
+#: Least scales of the comparison (m, m/s, Pa): water at rest has round-off velocities only.
+FLOOR = {"position": 0.0, "velocity": 0.1, "pressure": 0.0}
+
+
+def _assert_same(one: dict, many: dict, tolerance: float) -> None:
+    np.testing.assert_array_equal(one["ident"], many["ident"])  # Every particle once, none lost or doubled
+    np.testing.assert_allclose(many["dt"], one["dt"], rtol=tolerance)
+    for name in ("position", "velocity", "pressure"):
+        scale = max(np.abs(one[name]).max(), FLOOR[name])
+        np.testing.assert_allclose(many[name], one[name], rtol=0, atol=tolerance * scale, err_msg=name)
+
+
+@needs_petsc
+@pytest.mark.parametrize("ranks, spacing", [(2, "0.0025"), (3, "0.005")])
+def test_twenty_dam_break_steps_over_ranks_are_the_one_process_steps(tmp_path, ranks, spacing):
+    # 3 ranks (more than this machine's cores; at 20 across to stay quick): uneven slabs. Round-off only: the sums
+    # over neighbours run in another order.
+    one = _steps(tmp_path, 1, "dam-break", 20, f"particle_spacing={spacing}")
+    many = _steps(tmp_path, ranks, "dam-break", 20, f"particle_spacing={spacing}")
+    _assert_same(one, many, 1e-12)
+    owned, held = many["counts"].T
+    assert owned.sum() == len(one["ident"]) and np.all(held > owned)  # Each rank holds a halo beside its slab
+    assert owned.max() <= 1.1 * owned.mean()  # Balanced within 10 %
+
+
+@needs_petsc
+def test_repartitions_migrate_particles_and_keep_the_steps(tmp_path):
+    # Repartitions every 10 steps, on the steps where the one-process stepper reorders: particles change rank as
+    # the column collapses, and the steps stay the one-process steps.
+    one = _steps(tmp_path, 1, "dam-break", 45, "numerics.reorder_interval=10")
+    many = _steps(tmp_path, 2, "dam-break", 45, "numerics.reorder_interval=10")
+    _assert_same(one, many, 1e-12)
+
+
+@needs_petsc
+def test_the_hydrostatic_tank_over_two_ranks_is_exact_as_in_one(tmp_path):
+    one = _steps(tmp_path, 1, "hydrostatic", 30)
+    many = _steps(tmp_path, 2, "hydrostatic", 30)
+    _assert_same(one, many, 1e-12)
+
+
+@needs_petsc
+def test_the_3d_dam_break_over_two_ranks(tmp_path):
+    one = _steps(tmp_path, 1, "dam-break-3d", 10)
+    many = _steps(tmp_path, 2, "dam-break-3d", 10)
+    _assert_same(one, many, 1e-12)
+    owned, held = many["counts"].T
+    assert held.min() < len(one["ident"])  # A rank holds less than the whole tank
