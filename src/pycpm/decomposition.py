@@ -35,6 +35,7 @@ connected over the whole domain.
 """
 
 import numpy as np
+import scipy.sparse
 
 from pycpm.linalg import get_solver
 from pycpm.linalg.petsc import PetscSolver, petsc_module
@@ -223,9 +224,9 @@ class DecomposedSolver:
                 f"an owned row reaches an unknown that its owner does not solve (on rank {comm.rank}: "
                 f"{len(unnumbered)}, one at {where}): the halo is too thin"
             )
-        rows = type(rows)(
-            (rows.data, columns.astype(np.int64), rows.indptr), shape=(rows.shape[0], int(comm.allreduce(owned.sum())))
-        )
+        total = int(comm.allreduce(int(owned.sum())))
+        rows = scipy.sparse.csr_matrix((rows.data, columns.astype(np.int32), rows.indptr), shape=(rows.shape[0], total))
+        rows.sort_indices()  # In place: the numbers over ranks reorder each row's columns
         guess = None if initial_guess is None else initial_guess[owned]
         mine = self.base.solve_rows(rows, rhs[owned], first, guess, limits, petsc_module().COMM_WORLD)
         solution = np.zeros(rhs.shape)

@@ -61,14 +61,20 @@ class PetscSolver:
         PETSc = self._petsc
         comm = PETSc.COMM_WORLD if comm is None else comm
         local, total = rows.shape
-        rows = rows.tocsr(copy=True)
-        rows.sort_indices()
+        rows = rows.tocsr()
+        if not rows.has_sorted_indices:  # PETSc takes each row's columns in order
+            rows = rows.copy()
+            rows.sort_indices()
         start = comm.tompi4py().exscan(local) if comm.getSize() > 1 else 0
         if (start or 0) != first_row:
             raise ValueError(f"rows start at {first_row}, but the ranks before hold {start or 0}")
         matrix = PETSc.Mat().createAIJ(
             size=((local, total), (local, total)),
-            csr=(rows.indptr.astype(PETSc.IntType), rows.indices.astype(PETSc.IntType), rows.data),
+            csr=(
+                rows.indptr.astype(PETSc.IntType, copy=False),
+                rows.indices.astype(PETSc.IntType, copy=False),
+                rows.data,
+            ),
             comm=comm,
         )
         ksp = self._ksp(matrix, comm)
