@@ -58,7 +58,7 @@ _REFRESHED = ("position", "velocity", "pressure", "density", "normal", "mass")
 
 def mpi_world():
     """mpi4py's COMM_WORLD (imported here, so that one-process runs never load MPI)."""
-    petsc_module()  # Initialises MPI through PETSc first, as petsc4py wants
+    petsc_module()  # PETSc initialises MPI; mpi4py then works on the same world
     from mpi4py import MPI
 
     return MPI.COMM_WORLD
@@ -128,7 +128,7 @@ class DecomposedTimeStepper(TimeStepper):
             self._mapped = (order, ident[order], owned, ident)
 
     def exchange_values(self, values: list[np.ndarray]) -> list[np.ndarray]:
-        """Per-row arrays whose halo rows take the owners' values (the owned rows and the arrays are modified)."""
+        """Give the halo rows of per-row ``values`` their owners' values, in place (owned rows are sent, not changed)."""
         outgoing = [
             [array[self.rows_of(self._sent[rank])] for array in values] if rank in self._sent else None
             for rank in range(self.comm.size)
