@@ -128,7 +128,7 @@ class DecomposedTimeStepper(TimeStepper):
             self._mapped = (order, ident[order], owned, ident)
 
     def exchange_values(self, values: list[np.ndarray]) -> list[np.ndarray]:
-        """Give the halo rows of per-row ``values`` their owners' values, in place (owned rows are sent, not changed)."""
+        """Give the halo rows of per-row ``values`` their owners' values, in place (owned rows are sent, kept)."""
         outgoing = [
             [array[self.rows_of(self._sent[rank])] for array in values] if rank in self._sent else None
             for rank in range(self.comm.size)
