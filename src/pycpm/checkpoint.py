@@ -41,6 +41,7 @@ class Schedule:
     removed_mass: float = 0.0  # Their mass [kg, or kg/m in 2D]
     vented: int = 0  # Air particles that left an open tank's walls into the atmosphere (Simulation._vent)
     pocket_limited: int = 0  # Steps whose length an air pocket's natural period set (Simulation._time_step)
+    fixed_step_ratio: float = 0.0  # Largest time_step.fixed / stable step warned of (Simulation._check_fixed_step)
 
 
 def save(directory: Path, case_toml: str, stepper: TimeStepper, schedule: Schedule) -> Path:

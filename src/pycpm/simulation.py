@@ -205,26 +205,35 @@ class Simulation:
             )
 
     def _check_fixed_step(self) -> None:
-        """Warn, once, when a fixed step exceeds the stable step, naming the bound it exceeds."""
-        fixed = self.case.time_step.fixed
-        if fixed is None or any(w.startswith("time_step.fixed") for w in self.warnings):
+        """Warn when a fixed step exceeds the stable step, naming the bound it exceeds: the first time, and again
+        each time it exceeds it at least twice as far as last warned (the flow grows faster under a fixed step)."""
+        fixed, plan = self.case.time_step.fixed, self.schedule
+        if fixed is None:
             return
         bounds = self.stepper.time_step_bounds()
         name = min(bounds, key=bounds.get)
         stable = bounds[name]
-        if fixed > stable:
-            why = {
-                "courant": f"Eq. (13): the CFL number there is {self.case.time_step.cfl * fixed / stable:.2f}",
-                "rest": "Eq. (13) at rest, C_max sqrt(L0 / |g|)",
-                "viscosity": "the viscous bound L0^2 / (8 nu)",
-                "time_step.max": "time_step.max",
-                "air pocket": f"{STEPS_PER_POCKET_PERIOD} steps in an air pocket's natural period of "
-                f"{stable * STEPS_PER_POCKET_PERIOD:.3g} s",
-            }[name]
-            message = f"time_step.fixed = {fixed:g} s exceeds the stable step {stable:.3g} s at t = {self.time:.4g} s"
-            message += f": {why}"
-            self.warnings.append(message)
-            print(f"pycpm: warning: {message}", file=sys.stderr)
+        ratio = fixed / stable
+        if ratio <= 1.0 or ratio < 2.0 * plan.fixed_step_ratio:
+            return
+        why = {
+            "courant": f"Eq. (13): the CFL number there is {self.case.time_step.cfl * ratio:.2f}",
+            "rest": "Eq. (13) at rest, C_max sqrt(L0 / |g|)",
+            "viscosity": "the viscous bound L0^2 / (8 nu)",
+            "time_step.max": "time_step.max",
+            "air pocket": f"{STEPS_PER_POCKET_PERIOD} steps in an air pocket's natural period of "
+            f"{stable * STEPS_PER_POCKET_PERIOD:.3g} s",
+        }[name]
+        again = (
+            f", {ratio:.3g} times the stable step (last warned: {plan.fixed_step_ratio:.3g})"
+            if plan.fixed_step_ratio
+            else ""
+        )
+        message = f"time_step.fixed = {fixed:g} s exceeds the stable step {stable:.3g} s at t = {self.time:.4g} s"
+        message += f"{again}: {why}"
+        plan.fixed_step_ratio = ratio
+        self.warnings.append(message)
+        print(f"pycpm: warning: {message}", file=sys.stderr)
 
     def flags(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Wet flags, fluid-neighbour counts and surface flags of the last step (before the first:
