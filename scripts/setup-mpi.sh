@@ -24,12 +24,17 @@ if [ ! -d "$PETSC_DIR" ]; then
         SUDO=sudo
     fi
     $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends \
+    $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
         libpetsc-real-dev openmpi-bin >/dev/null
 fi
 
 header="$PETSC_DIR/include/petscversion.h"
 version=$(awk '/define PETSC_VERSION_(MAJOR|MINOR|SUBMINOR) /{v = v (v == "" ? "" : ".") $3} END{print v}' "$header")
+if [ -z "$version" ]; then
+    echo "setup-mpi: no PETSc version in $header; set PETSC_DIR to a PETSc installation" >&2
+    exit 1
+fi
+command -v mpiexec >/dev/null 2>&1 || echo "setup-mpi: warning: no mpiexec on PATH (runs over ranks need one)" >&2
 echo "setup-mpi: PETSc $version in $PETSC_DIR"
 
 "$VENV/bin/python" -m pip install --quiet setuptools wheel "mpi4py>=3.1"

@@ -17,7 +17,7 @@ def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     processes = launched_processes()
-    if processes > 1:
+    if processes > 1 and args.command not in (_plot, _cases):  # Those only read
         print(
             f"pycpm: error: started as {processes} MPI processes, but a run is not decomposed over processes yet: "
             "each would run the whole case into the same folder; start one process (--threads N for the cores of "

@@ -21,14 +21,17 @@ clearance), each reaching less than r_e. On the dam break over 2 ranks, 20 steps
 a halo of 1.9 r_e leaves owned velocities 2e-5 off, 2.9 r_e 7e-11, 3.9 r_e round-off (1e-15);
 ``HALO_HOPS`` = 5 radii are taken. Owned particles therefore step as they do in one process (to
 round-off: the sums run in another order); the halo's outer particles do not, and take their
-owners' state after each step.
+owners' state after each step. The stepper's diagnostics (``unknowns``, ``density_error``, ...) are
+this rank's, halo included.
 
 Which particles a rank holds is fixed between repartitions, which come on the steps where the
 serial stepper reorders its particles by cell (``numerics.reorder_interval``), so that the one
 stage that keeps something from the last step (the viscous operators) is recomputed on the same
 steps as in one process; and earlier where particles have moved by more than half the halo's
-``MARGIN`` since. A repartition places the cuts anew and sends each particle to its new owner
-(migration) and its halo copies to their holders.
+``MARGIN`` since (such a repartition recomputes the viscous operators on a step where one process
+keeps them: the steps then differ from one process's by about 1e-4). A repartition places the
+cuts anew and sends each particle to its new owner (migration) and its halo copies to their
+holders.
 
 Runs with air are refused: their pockets (``physics.air.pocket_period``, ``open_space``) are
 connected over the whole domain.
@@ -105,6 +108,15 @@ class DecomposedTimeStepper(TimeStepper):
     def _largest_fluid_speed(self, velocity: np.ndarray, fluid: np.ndarray) -> float:
         return self.comm.allreduce(integration.largest_speed(velocity, fluid & self.owned), op=_max())
 
+    def remove(self, leaving: np.ndarray) -> None:
+        raise NotImplementedError("taking particles out of a run over ranks is not implemented yet")
+
+    def state(self) -> tuple[dict, dict]:
+        raise NotImplementedError("checkpoints of a run over ranks are not implemented yet")
+
+    def restore(self, arrays: dict, values: dict) -> None:
+        raise NotImplementedError("checkpoints of a run over ranks are not implemented yet")
+
     # Rows ------------------------------------------------------------------------------------------------
 
     @property
@@ -117,7 +129,10 @@ class DecomposedTimeStepper(TimeStepper):
         """This rank's rows of the particles numbered ``idents`` (all held here)."""
         self._map()
         order, sorted_ident = self._mapped[:2]
-        return order[np.searchsorted(sorted_ident, idents)]
+        place = np.minimum(np.searchsorted(sorted_ident, idents), len(sorted_ident) - 1)
+        if not np.array_equal(sorted_ident[place], idents):
+            raise RuntimeError("a particle the exchange names is not held by this rank")
+        return order[place]
 
     def _map(self) -> None:
         """The ident -> row map and the owned rows, rebuilt when the stepper has reordered its rows."""
@@ -181,7 +196,9 @@ class DecomposedTimeStepper(TimeStepper):
             near = owned & (x >= bounds[target] - self.halo_width) & (x < bounds[target + 1] + self.halo_width)
             rows = np.flatnonzero(near)
             outgoing.append(_pack(particles, rows, carried, owner[rows] == target))
-        local, extra, mine = _unpack(self.comm.alltoall(outgoing), particles)
+        local, extra, mine, lost = _unpack(self.comm.alltoall(outgoing), particles)
+        if self.comm.allreduce(lost):  # Every rank raises, or none
+            raise RuntimeError("an owned dummy particle's wall particle is on no rank near it: the halo is too thin")
         holder = _slab_of(local.position[:, 0], cuts)  # The new owner (the sender may be the old one)
         received = [local.ident[(holder == owner_rank) & ~mine] for owner_rank in range(size)]
         sent = self.comm.alltoall(received)  # What each rank holds of this one's particles as halo copies
@@ -192,8 +209,8 @@ class DecomposedTimeStepper(TimeStepper):
 class DecomposedSolver:
     """The PETSc solver ``name`` on the rows of the owned unknowns of a :class:`DecomposedTimeStepper`'s PPE.
 
-    Unknowns are numbered over the ranks in rank order, owned rows first by their local order; a halo column
-    takes its owner's number. The halo's unknowns take the owners' solution.
+    The owned unknowns are numbered over the ranks in rank order, on each rank in its row order; a halo unknown
+    takes its owner's number, and after the solve its owner's solution.
     """
 
     def __init__(self, stepper: DecomposedTimeStepper, name: str):
@@ -228,7 +245,7 @@ class DecomposedSolver:
         rows = scipy.sparse.csr_matrix((rows.data, columns.astype(np.int32), rows.indptr), shape=(rows.shape[0], total))
         rows.sort_indices()  # In place: the numbers over ranks reorder each row's columns
         guess = None if initial_guess is None else initial_guess[owned]
-        mine = self.base.solve_rows(rows, rhs[owned], first, guess, limits, petsc_module().COMM_WORLD)
+        mine = self.base.solve_rows(rows, rhs[owned], first, guess, limits, petsc_module().Comm(comm))
         solution = np.zeros(rhs.shape)
         solution[owned] = mine
         by_particle = np.zeros((len(st.particles),) + rhs.shape[1:])
@@ -238,8 +255,8 @@ class DecomposedSolver:
 
     def relative_residual(self, matrix, x, rhs) -> np.ndarray:
         """||A x - b|| / ||b|| per column over the owned rows of all ranks."""
-        owned = self._owned_rows
-        columns = lambda a: a.reshape(len(a), -1)[owned]  # noqa: E731
+        owned, width = self._owned_rows, 1 if rhs.ndim == 1 else rhs.shape[1]
+        columns = lambda a: a.reshape(len(a), width)[owned]  # noqa: E731  (a rank may hold no row)
         squares = np.stack([np.sum(columns(matrix @ x - rhs) ** 2, axis=0), np.sum(columns(rhs) ** 2, axis=0)])
         residual, scale = np.sqrt(self.stepper.comm.allreduce(squares))
         return residual / np.where(scale > 0, scale, 1.0)
@@ -308,8 +325,6 @@ def _unpack(incoming: list[dict], like: ParticleSet):
         ident[np.minimum(place, len(ident) - 1)] == wall[has_wall]
     )
     keep = ~has_wall | found
-    if not keep[mine].all():
-        raise RuntimeError("an owned dummy particle's wall particle is on no rank near it: the halo is too thin")
     wall_row = np.full(len(ident), -1)
     wall_row[np.flatnonzero(has_wall)] = np.minimum(place, len(ident) - 1)
     joined["nearest_wall"] = wall_row
@@ -318,4 +333,4 @@ def _unpack(incoming: list[dict], like: ParticleSet):
     joined["nearest_wall"] = np.where(joined["nearest_wall"] >= 0, new_row[np.maximum(joined["nearest_wall"], 0)], -1)
     extra = {name.removeprefix("extra."): joined.pop(name) for name in list(joined) if name.startswith("extra.")}
     local = ParticleSet(**joined, fluid_names=like.fluid_names, wall_names=like.wall_names)
-    return local, extra, mine[keep]
+    return local, extra, mine[keep], int(np.sum(mine & ~keep))

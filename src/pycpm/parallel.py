@@ -10,8 +10,9 @@ import sys
 import numba
 
 
-#: What MPI launchers set in each process they start: Open MPI's mpiexec, MPICH's Hydra (and Intel MPI), Slurm.
-LAUNCHER_SIZES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_NTASKS")
+#: What MPI launchers set in each process they start: Open MPI's mpiexec, MPICH's Hydra (and Intel MPI), Slurm's
+#: srun (per job step: SLURM_NTASKS is the allocation's, set also for a single process in a batch job).
+LAUNCHER_SIZES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_STEP_NUM_TASKS")
 
 
 def launched_processes() -> int:

@@ -13,7 +13,8 @@ Every solve goes through :meth:`PetscSolver.solve_rows`, which takes one process
 consecutive rows (global column indices) on a communicator: ``COMM_SELF`` and the whole matrix for
 the one-process stepper (``solve``), ``COMM_WORLD`` and each rank's rows for a distributed system
 (a ``MatMPIAIJ``). The options in the environment variable ``PETSC_OPTIONS`` (e.g.
-``-ksp_type gmres``) override these settings; they are read once per solver.
+``-ksp_type gmres``, ``-pc_hypre_boomeramg_strong_threshold 0.5``) are applied at every solve over
+these settings, but for the tolerances and the initial guess, which each right-hand side sets.
 """
 
 import numpy as np
@@ -65,9 +66,13 @@ class PetscSolver:
         if not rows.has_sorted_indices:  # PETSc takes each row's columns in order
             rows = rows.copy()
             rows.sort_indices()
-        start = comm.tompi4py().exscan(local) if comm.getSize() > 1 else 0
-        if (start or 0) != first_row:
-            raise ValueError(f"rows start at {first_row}, but the ranks before hold {start or 0}")
+        if comm.getSize() > 1:
+            world = comm.tompi4py()
+            start = world.exscan(local) or 0
+            if world.allreduce(start != first_row):  # Every rank raises, or none
+                raise ValueError(f"rows start at {first_row} on rank {world.rank}, but the ranks before hold {start}")
+        elif first_row != 0:
+            raise ValueError(f"rows start at {first_row}, but one process holds them all")
         matrix = PETSc.Mat().createAIJ(
             size=((local, total), (local, total)),
             csr=(

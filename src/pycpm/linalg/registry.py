@@ -87,7 +87,7 @@ def solve(solver, matrix: scipy.sparse.csr_matrix, rhs: np.ndarray, initial_gues
 
 def relative_residual(matrix, x: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """||A x - b|| / ||b|| per column (1 for a zero b). A solver whose rows are spread over processes measures it
-    over the rows it holds instead (its own ``relative_residual``)."""
+    instead over each process's own rows, summed over the processes (its own ``relative_residual``)."""
     scale = np.linalg.norm(rhs.reshape(len(rhs), -1), axis=0)
     return np.linalg.norm((matrix @ x - rhs).reshape(len(rhs), -1), axis=0) / np.where(scale > 0, scale, 1.0)
 
