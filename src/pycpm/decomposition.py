@@ -37,6 +37,8 @@ Runs with air are refused: their pockets (``physics.air.pocket_period``, ``open_
 connected over the whole domain.
 """
 
+from typing import NamedTuple
+
 import numpy as np
 import scipy.sparse
 
@@ -57,6 +59,16 @@ BINS = 4096
 #: The state a halo particle takes from its owner after each step (nearest_wall and ident stay: they are
 #: the rank's own indices and the particle's number).
 _REFRESHED = ("position", "velocity", "pressure", "density", "normal", "mass")
+
+
+class _Rows(NamedTuple):
+    """Where this rank's particles are while its rows keep their order (rebuilt after a reorder or repartition)."""
+
+    ident: np.ndarray  # The particles' numbers the map was built for (its identity tells a reorder)
+    by_ident: np.ndarray  # The rows in increasing ident (the order of the exchange's anchor positions)
+    owned: np.ndarray  # Which rows this rank owns
+    sent: dict  # Per rank, the rows of this rank's particles it holds as halo copies
+    received: dict  # Per rank, the rows of the halo copies of that rank's particles
 
 
 def mpi_world():
@@ -84,7 +96,7 @@ class DecomposedTimeStepper(TimeStepper):
         cuts = _cuts(whole.position[:, 0], comm.size)
         mine = _slab_of(whole.position[:, 0], cuts) == comm.rank
         local, _, self._owned_idents, self._sent, self._received = self._exchange(whole, mine, {}, cuts)
-        self._mapped = None
+        self._rows: _Rows | None = None
         super().__init__(model, local, walls, "superlu")
         self.solver = DecomposedSolver(self, solver_name)
         self._anchor = local.position.copy()  # Rows by increasing ident, as the exchange leaves them
@@ -93,20 +105,20 @@ class DecomposedTimeStepper(TimeStepper):
 
     def step(self, dt: float) -> None:
         """Repartition where due, the serial step on owned and halo particles, then the halo from its owners."""
-        self._map()
-        moved = np.max(np.linalg.norm(self.particles.position[self._mapped[0]] - self._anchor, axis=1), initial=0.0)
+        shift = self.particles.position[self._map().by_ident] - self._anchor
+        moved = np.sqrt(np.max(np.einsum("pd,pd->p", shift, shift), initial=0.0))
         due = self.steps % self.model.numerics.reorder_interval == 0
-        if self.steps > 0 and (due or self.comm.allreduce(moved, op=_max()) > 0.5 * MARGIN * self.model.spacing):
+        if self.steps > 0 and (due or self.comm.allreduce(moved, op=_op("MAX")) > 0.5 * MARGIN * self.model.spacing):
             self._repartition()
         super().step(dt)
         self._refresh_halo()
 
     def time_step_bounds(self) -> dict[str, float]:
         """Each bound the least over all ranks (halo values are their owners')."""
-        return {name: self.comm.allreduce(value, op=_min()) for name, value in super().time_step_bounds().items()}
+        return {name: self.comm.allreduce(value, op=_op("MIN")) for name, value in super().time_step_bounds().items()}
 
     def _largest_fluid_speed(self, velocity: np.ndarray, fluid: np.ndarray) -> float:
-        return self.comm.allreduce(integration.largest_speed(velocity, fluid & self.owned), op=_max())
+        return self.comm.allreduce(integration.largest_speed(velocity, fluid & self.owned), op=_op("MAX"))
 
     def remove(self, leaving: np.ndarray) -> None:
         raise NotImplementedError("taking particles out of a run over ranks is not implemented yet")
@@ -122,38 +134,39 @@ class DecomposedTimeStepper(TimeStepper):
     @property
     def owned(self) -> np.ndarray:
         """Which of this rank's rows it owns."""
-        self._map()
-        return self._mapped[2]
+        return self._map().owned
 
-    def rows_of(self, idents: np.ndarray) -> np.ndarray:
-        """This rank's rows of the particles numbered ``idents`` (all held here)."""
-        self._map()
-        order, sorted_ident = self._mapped[:2]
-        place = np.minimum(np.searchsorted(sorted_ident, idents), len(sorted_ident) - 1)
-        if not np.array_equal(sorted_ident[place], idents):
-            raise RuntimeError("a particle the exchange names is not held by this rank")
-        return order[place]
-
-    def _map(self) -> None:
-        """The ident -> row map and the owned rows, rebuilt when the stepper has reordered its rows."""
+    def _map(self) -> _Rows:
+        """The rows of the particles by ident, the owned rows and the halo's send and receive rows, rebuilt when the
+        stepper has reordered its rows or a repartition has replaced them."""
         ident = self.particles.ident
-        if self._mapped is None or self._mapped[3] is not ident:
-            order = np.argsort(ident, kind="stable")
+        if self._rows is None or self._rows.ident is not ident:
+            by_ident = np.argsort(ident, kind="stable")
+            in_order = ident[by_ident]
+
+            def rows_of(idents: np.ndarray) -> np.ndarray:
+                place = np.minimum(np.searchsorted(in_order, idents), len(in_order) - 1)
+                if not np.array_equal(in_order[place], idents):
+                    raise RuntimeError("a particle the exchange names is not held by this rank")
+                return by_ident[place]
+
             owned = np.isin(ident, self._owned_idents, assume_unique=True)
-            self._mapped = (order, ident[order], owned, ident)
+            sent = {rank: rows_of(idents) for rank, idents in self._sent.items()}
+            received = {rank: rows_of(idents) for rank, idents in self._received.items()}
+            self._rows = _Rows(ident, by_ident, owned, sent, received)
+        return self._rows
 
     def exchange_values(self, values: list[np.ndarray]) -> list[np.ndarray]:
         """Give the halo rows of per-row ``values`` their owners' values, in place (owned rows are sent, kept)."""
+        rows = self._map()
         outgoing = [
-            [array[self.rows_of(self._sent[rank])] for array in values] if rank in self._sent else None
+            [array[rows.sent[rank]] for array in values] if rank in rows.sent else None
             for rank in range(self.comm.size)
         ]
-        incoming = self.comm.alltoall(outgoing)
-        for rank, arrays in enumerate(incoming):
+        for rank, arrays in enumerate(self.comm.alltoall(outgoing)):
             if arrays is not None:
-                rows = self.rows_of(self._received[rank])
                 for array, received in zip(values, arrays):
-                    array[rows] = received
+                    array[rows.received[rank]] = received
         return values
 
     def _refresh_halo(self) -> None:
@@ -170,8 +183,8 @@ class DecomposedTimeStepper(TimeStepper):
         p, d = self.particles, self.diagnostics
         owned = self.owned
         histogram_range = (
-            self.comm.allreduce(float(p.position[owned, 0].min(initial=np.inf)), op=_min()),
-            self.comm.allreduce(float(p.position[owned, 0].max(initial=-np.inf)), op=_max()),
+            self.comm.allreduce(float(p.position[owned, 0].min(initial=np.inf)), op=_op("MIN")),
+            self.comm.allreduce(float(p.position[owned, 0].max(initial=-np.inf)), op=_op("MAX")),
         )
         counts = np.histogram(p.position[owned, 0], bins=BINS, range=histogram_range)[0]
         cuts = _cuts_from_histogram(self.comm.allreduce(counts), histogram_range, self.comm.size)
@@ -182,7 +195,7 @@ class DecomposedTimeStepper(TimeStepper):
         self.particles = local
         self.viscous_operators = None
         self._anchor = local.position.copy()
-        self._mapped = None
+        self._rows = None
 
     def _exchange(self, particles: ParticleSet, owned: np.ndarray, carried: dict, cuts: np.ndarray):
         """Send every owned row to each rank whose slab, widened by the halo, holds it. Returns this rank's new set
@@ -262,16 +275,11 @@ class DecomposedSolver:
         return residual / np.where(scale > 0, scale, 1.0)
 
 
-def _min():
+def _op(name: str):
+    """The MPI reduction ``name`` (MIN, MAX) of mpi4py, imported where a run is decomposed."""
     from mpi4py import MPI
 
-    return MPI.MIN
-
-
-def _max():
-    from mpi4py import MPI
-
-    return MPI.MAX
+    return getattr(MPI, name)
 
 
 def _cuts(x: np.ndarray, size: int) -> np.ndarray:
@@ -308,29 +316,20 @@ def _arrays(particles: ParticleSet) -> dict:
 
 def _unpack(incoming: list[dict], like: ParticleSet):
     """This rank's set from what every rank sent it, by increasing ident; a dummy whose wall particle did not come
-    (the halo's outer edge) is left out. Returns the set, the carried arrays, the owned mask and each row's
-    sender."""
+    (the halo's outer edge) is left out. Returns the set, the carried arrays, the owned mask and how many owned
+    rows were left out so (none, unless the halo is too thin)."""
     names = [name for name in incoming[0] if name != "owned_there"]
     joined = {name: np.concatenate([packet[name] for packet in incoming]) for name in names}
     mine = np.concatenate([packet["owned_there"] for packet in incoming])
     order = np.argsort(joined["ident"], kind="stable")
     joined = {name: value[order] for name, value in joined.items()}
     mine = mine[order]
-    ident = joined["ident"]
-    wall = joined["nearest_wall"]
-    has_wall = wall >= 0
-    place = np.searchsorted(ident, wall[has_wall])
-    found = np.zeros(len(ident), bool)
-    found[np.flatnonzero(has_wall)] = (place < len(ident)) & (
-        ident[np.minimum(place, len(ident) - 1)] == wall[has_wall]
-    )
-    keep = ~has_wall | found
-    wall_row = np.full(len(ident), -1)
-    wall_row[np.flatnonzero(has_wall)] = np.minimum(place, len(ident) - 1)
-    joined["nearest_wall"] = wall_row
+    ident, wall = joined["ident"], joined["nearest_wall"]
+    wall_row = np.minimum(np.searchsorted(ident, wall), len(ident) - 1)  # Of a dummy's wall particle, if it came
+    keep = (wall < 0) | (ident[wall_row] == wall)
     new_row = np.cumsum(keep) - 1
     joined = {name: value[keep] for name, value in joined.items()}
-    joined["nearest_wall"] = np.where(joined["nearest_wall"] >= 0, new_row[np.maximum(joined["nearest_wall"], 0)], -1)
+    joined["nearest_wall"] = np.where(joined["nearest_wall"] >= 0, new_row[wall_row[keep]], -1)
     extra = {name.removeprefix("extra."): joined.pop(name) for name in list(joined) if name.startswith("extra.")}
     local = ParticleSet(**joined, fluid_names=like.fluid_names, wall_names=like.wall_names)
     return local, extra, mine[keep], int(np.sum(mine & ~keep))
