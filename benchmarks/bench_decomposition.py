@@ -39,20 +39,10 @@ def main() -> None:
         stepper = stepper_for(case, particles, args.serial_solver)
     else:
         stepper = DecomposedTimeStepper(model_of(case, particles), particles, MovingWalls(case), args.solver, comm)
-    exchange = [0.0]
-    if comm.size > 1:
-        original = stepper.exchange_values
-
-        def timed(values):
-            started = time.perf_counter()
-            result = original(values)
-            exchange[0] += time.perf_counter() - started
-            return result
-
-        stepper.exchange_values = timed
     for _ in range(args.warmup):
         stepper.step(stepper.stable_time_step())
-    steps, solve_before, exchange_before = [], stepper.times.solver, exchange[0]
+    exchanged = getattr(stepper, "exchange_time", 0.0)  # Seconds in halo exchanges so far (none in one process)
+    steps, solve_before = [], stepper.times.solver
     for _ in range(args.steps):
         dt = stepper.stable_time_step()
         comm.Barrier()
@@ -61,7 +51,7 @@ def main() -> None:
         comm.Barrier()
         steps.append(time.perf_counter() - started)
     solve = (stepper.times.solver - solve_before) / args.steps
-    halo = (exchange[0] - exchange_before) / args.steps
+    halo = (getattr(stepper, "exchange_time", 0.0) - exchanged) / args.steps
     owned = int(stepper.owned.sum()) if comm.size > 1 else len(stepper.particles)
     counts = comm.gather((owned, len(stepper.particles)), root=0)
     solves, halos = comm.gather(solve, root=0), comm.gather(halo, root=0)

@@ -1,16 +1,19 @@
 """The time step decomposed over MPI processes (``pycpm.decomposition``) against the one-process step.
 
-Each test runs ``tests/mpi/decomposed_steps.py`` under mpiexec and in one process, both with MUMPS, and
+Each MPI test runs ``tests/mpi/decomposed_steps.py`` under mpiexec and in one process, both with MUMPS, and
 compares every particle. Skipped where petsc4py does not import, unless PYCPM_REQUIRE_MPI=1 (CI).
 """
 
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from test_petsc import needs_petsc, mpiexec_command
+
+from pycpm.decomposition import _unbalanced
 
 SCRIPT = Path(__file__).parent / "mpi" / "decomposed_steps.py"
 
@@ -49,7 +52,7 @@ def test_twenty_dam_break_steps_over_ranks_are_the_one_process_steps(tmp_path, r
     one = _steps(tmp_path, 1, "dam-break", 20, f"particle_spacing={spacing}")
     many = _steps(tmp_path, ranks, "dam-break", 20, f"particle_spacing={spacing}")
     _assert_same(one, many, 1e-12)
-    owned, held = many["counts"].T
+    owned, held, _ = many["counts"].T
     assert owned.sum() == len(one["ident"]) and np.all(held > owned)  # Each rank holds a halo beside its slab
     assert owned.max() <= 1.1 * owned.mean()  # Balanced within 10 %
 
@@ -60,6 +63,17 @@ def test_repartitions_migrate_particles_and_keep_the_steps(tmp_path):
     # the column collapses, and the steps stay the one-process steps.
     one = _steps(tmp_path, 1, "dam-break", 45, "numerics.reorder_interval=10")
     many = _steps(tmp_path, 2, "dam-break", 45, "numerics.reorder_interval=10")
+    _assert_same(one, many, 1e-12)
+
+
+@needs_petsc
+def test_a_repartition_between_reorders_carries_the_viscous_operators(tmp_path):
+    # No reorder after the first step: the repartitions come where particles have moved by half the margin, and the
+    # viscous operators go with their particles (one process keeps them on those steps). Recomputed there, the
+    # steps differed from one process's by 1e-7 m in the front within ten steps.
+    one = _steps(tmp_path, 1, "dam-break", 60, "numerics.reorder_interval=1000")
+    many = _steps(tmp_path, 2, "dam-break", 60, "numerics.reorder_interval=1000")
+    assert np.all(many["counts"][:, 2] >= 1)
     _assert_same(one, many, 1e-12)
 
 
@@ -75,5 +89,13 @@ def test_the_3d_dam_break_over_two_ranks(tmp_path):
     one = _steps(tmp_path, 1, "dam-break-3d", 10)
     many = _steps(tmp_path, 2, "dam-break-3d", 10)
     _assert_same(one, many, 1e-12)
-    owned, held = many["counts"].T
+    owned, held, _ = many["counts"].T
     assert held.min() < len(one["ident"])  # A rank holds less than the whole tank
+
+
+def test_a_repartition_comes_early_for_a_move_of_half_the_margin_or_an_imbalance():
+    model = SimpleNamespace(spacing=0.01)  # Half the margin: 2 cm
+    assert not _unbalanced([(0.019, 100), (0.0, 100)], model)
+    assert _unbalanced([(0.0, 100), (0.021, 100)], model)
+    assert not _unbalanced([(0.0, 109), (0.0, 91)], model)  # 9 % over the mean
+    assert _unbalanced([(0.0, 89), (0.0, 111)], model)

@@ -19,6 +19,7 @@ LAYERS = [
         [
             "pycpm.stepping",
             "pycpm.decomposition",
+            "pycpm.ranks",
             "pycpm.checkpoint",
             "pycpm.outputs",
             "pycpm.simulation",

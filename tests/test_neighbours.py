@@ -112,3 +112,24 @@ def test_bounds_are_numpys_min_and_max(n):
     if n:
         np.testing.assert_array_equal(lower, points.min(axis=0))
         np.testing.assert_array_equal(upper, points.max(axis=0))
+
+
+def test_a_selection_of_rows_is_the_search_of_the_selected_points():
+    # Rows of a subset, renumbered as the subset's points and without the neighbours outside it, are what the search
+    # finds among the subset's points alone; each pair brings the pair it came from (here: its distance)
+    rng = np.random.default_rng(4)
+    points = rng.uniform(0.0, 1.0, (2000, 2))
+    found = find_neighbours(points, 0.06)
+    subset = rng.permutation(len(points))[:1200]
+    renumber = np.full(len(points), -1)
+    renumber[subset] = np.arange(len(subset))
+    selected, pairs = found.select(subset, renumber)
+    alone = find_neighbours(points[subset], 0.06)
+    np.testing.assert_array_equal(selected.offsets, alone.offsets)
+    np.testing.assert_array_equal(selected.indices, alone.indices)
+    distance = np.linalg.norm(points[found.indices] - points[found.owner], axis=1)
+    np.testing.assert_array_equal(
+        distance[pairs], np.linalg.norm(points[subset][alone.indices] - points[subset][alone.owner], axis=1)
+    )
+    empty, none = found.select(np.zeros(0, int), renumber)
+    assert empty.offsets.tolist() == [0] and len(none) == 0

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from pycpm.case import CaseError, builtin_cases, load_case
 from pycpm.linalg import SolverUnavailable, get_solver
-from pycpm.parallel import ThreadCountError, check_threads, launched_processes, set_threads
+from pycpm.parallel import ThreadCountError, check_threads, launched_processes, launched_rank, set_threads
 from pycpm.plots import plot_final_state
 from pycpm.simulation import Simulation
 
@@ -17,19 +17,23 @@ def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     processes = launched_processes()
-    if processes > 1 and args.command not in (_plot, _cases):  # Those only read
-        print(
-            f"pycpm: error: started as {processes} MPI processes, but a run is not decomposed over processes yet: "
-            "each would run the whole case into the same folder; start one process (--threads N for the cores of "
-            "one machine)",
-            file=sys.stderr,
+    if processes > 1 and args.command not in (_run, _plot, _cases):  # Plot and cases only read
+        _say(
+            f"pycpm: error: started as {processes} MPI processes: only 'pycpm run' runs over processes; start one "
+            "process for this command (--threads N for the cores of one machine)"
         )
         return EXIT_CASE_ERROR
     try:
         return args.command(args)
     except CaseError as error:
-        print(f"pycpm: error: {error.message()}", file=sys.stderr)
+        _say(f"pycpm: error: {error.message()}")
         return EXIT_CASE_ERROR
+
+
+def _say(message: str) -> None:
+    """Print ``message`` to stderr, once: on rank 0 of a run over MPI processes (every rank meets the same error)."""
+    if launched_rank() == 0:
+        print(message, file=sys.stderr)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -211,17 +215,29 @@ def _cases(args) -> int:
 def _run(args) -> int:
     loaded = load_case(args.case, args.overrides)
     case = loaded.case
+    processes = launched_processes()
     if args.threads is not None:
         _check_threads(args.threads)
         set_threads(args.threads)
+    elif processes > 1:
+        set_threads(1)  # One core per process unless --threads says more
     solver = args.solver or case.numerics.linear_solver
+    if processes > 1 and not solver.startswith("petsc-"):
+        if args.solver:
+            raise CaseError("--solver", solver, f"a run over {processes} processes takes a PETSc solver: {_PETSC}")
+        solver = "petsc-hypre"
     try:
         get_solver(solver)
     except SolverUnavailable as reason:
         raise CaseError("--solver" if args.solver else "numerics.linear_solver", solver, str(reason)) from None
     out = Path(args.out or args.restart or case.output.directory or Path("runs") / case.name)
-    simulation = Simulation(case, out, solver, restart=args.restart)
-    summary = simulation.run()
+    if processes > 1:
+        simulation, summary = _run_over_processes(case, out, solver, args.restart, processes)
+        if simulation is None:  # A rank other than 0: rank 0 reports
+            return 0
+    else:
+        simulation = Simulation(case, out, solver, restart=args.restart)
+        summary = simulation.run()
     figure = plot_final_state(
         simulation.particles, case.name, summary.simulated_time, case.atmospheric_pressure, out / "particles.png"
     )
@@ -235,6 +251,25 @@ def _run(args) -> int:
         print(f"pycpm: {summary.status}: {summary.reason}", file=sys.stderr)
         return 130 if summary.status == "interrupted" else 1
     return 0
+
+
+_PETSC = "petsc-hypre (the default over processes), petsc-gamg or petsc-mumps"
+
+
+def _run_over_processes(case, out: Path, solver: str, restart: str | None, processes: int):
+    """``pycpm run`` under an MPI launcher: :func:`pycpm.ranks.run` on its world."""
+    from pycpm import ranks
+    from pycpm.decomposition import mpi_world
+
+    comm = mpi_world()
+    if comm.size != processes:
+        raise CaseError(
+            "processes",
+            processes,
+            f"the launcher started {processes} processes but MPI sees {comm.size}: mpi4py is built against another "
+            "MPI than this mpiexec's (make setup-mpi installs both)",
+        )
+    return ranks.run(case, out, solver, None if restart is None else Path(restart), comm)
 
 
 if __name__ == "__main__":

@@ -21,22 +21,26 @@ clearance), each reaching less than r_e. On the dam break over 2 ranks, 20 steps
 a halo of 1.9 r_e leaves owned velocities 2e-5 off, 2.9 r_e 7e-11, 3.9 r_e round-off (1e-15);
 ``HALO_HOPS`` = 5 radii are taken. Owned particles therefore step as they do in one process (to
 round-off: the sums run in another order); the halo's outer particles do not, and take their
-owners' state after each step. The stepper's diagnostics (``unknowns``, ``density_error``, ...) are
-this rank's, halo included.
+owners' state after each step. The stepper's diagnostics by particle (``surface``, ``wet``, ...) are
+this rank's rows', halo included; its totals (``unknowns``, ``density_error``, ``unfitted_fraction``)
+are those of the owned rows over all ranks, as one process counts them.
 
 Which particles a rank holds is fixed between repartitions, which come on the steps where the
 serial stepper reorders its particles by cell (``numerics.reorder_interval``), so that the one
 stage that keeps something from the last step (the viscous operators) is recomputed on the same
 steps as in one process; and earlier where particles have moved by more than half the halo's
-``MARGIN`` since (such a repartition recomputes the viscous operators on a step where one process
-keeps them: the steps then differ from one process's by about 1e-4). A repartition places the
-cuts anew and sends each particle to its new owner (migration) and its halo copies to their
-holders.
+``MARGIN`` since, or where a rank owns more than ``IMBALANCE`` (10 %) over the mean. Such a
+repartition comes on a step where one process keeps the viscous operators:
+each particle's row of them goes with it, its neighbours renumbered as the new rows. A repartition
+places the cuts anew and sends each particle to its new owner (migration) and its halo copies to
+their holders.
 
-Runs with air are refused: their pockets (``physics.air.pocket_period``, ``open_space``) are
-connected over the whole domain.
+Refused (:class:`NotDecomposable`): runs with air (their pockets, ``physics.air.pocket_period`` and
+``open_space``, are connected over the whole domain), and more processes than work (a slab narrower
+than r_e).
 """
 
+import time
 from typing import NamedTuple
 
 import numpy as np
@@ -44,6 +48,8 @@ import scipy.sparse
 
 from pycpm.linalg import get_solver
 from pycpm.linalg.petsc import PetscSolver, petsc_module
+from pycpm.neighbours import NeighbourList
+from pycpm.operators.taylor import TaylorCoefficients
 from pycpm.operators import influence_radius
 from pycpm.particles import Kind, ParticleSet
 from pycpm.physics import integration
@@ -54,6 +60,8 @@ HALO_HOPS = 5
 #: Particle spacings added to the halo for the particles' motion between repartitions; a repartition comes
 #: earlier when a particle has moved by half of it.
 MARGIN = 4.0
+#: Owned particles over the mean on one rank that call for a repartition before the next reorder.
+IMBALANCE = 0.10
 #: Bins of the histogram that places the cuts.
 BINS = 4096
 #: The state a halo particle takes from its owner after each step (nearest_wall and ident stay: they are
@@ -69,6 +77,11 @@ class _Rows(NamedTuple):
     owned: np.ndarray  # Which rows this rank owns
     sent: dict  # Per rank, the rows of this rank's particles it holds as halo copies
     received: dict  # Per rank, the rows of the halo copies of that rank's particles
+
+
+class NotDecomposable(ValueError):
+    """A run that cannot be decomposed over these processes (air, or more processes than work): the message says
+    why."""
 
 
 def mpi_world():
@@ -88,13 +101,16 @@ class DecomposedTimeStepper(TimeStepper):
 
     def __init__(self, model, particles: ParticleSet, walls, solver_name: str, comm):
         if np.any(model.per_fluid("compressible").astype(bool)[particles.fluid] & (particles.kind == Kind.FLUID)):
-            raise ValueError("a run with air cannot be decomposed over processes yet: run it in one process")
+            raise NotDecomposable("a run with air cannot be decomposed over processes yet: run it in one process")
         self.comm = comm
         self.halo_width = HALO_HOPS * influence_radius(model.spacing) + MARGIN * model.spacing
         whole = particles.select(np.ones(len(particles), bool))
         whole.ident = np.arange(len(whole))
         cuts = _cuts(whole.position[:, 0], comm.size)
         mine = _slab_of(whole.position[:, 0], cuts) == comm.rank
+        _check_slabs(whole.position[:, 0], comm.size, influence_radius(model.spacing))
+        self.exchange_time = 0.0  # Seconds in halo exchanges (those of the PPE solve are in times.solver too)
+        self.repartitions, self.repartition_time = 0, 0.0  # How many, and their seconds
         local, _, self._owned_idents, self._sent, self._received = self._exchange(whole, mine, {}, cuts)
         self._rows: _Rows | None = None
         super().__init__(model, local, walls, "superlu")
@@ -108,8 +124,8 @@ class DecomposedTimeStepper(TimeStepper):
         shift = self.particles.position[self._map().by_ident] - self._anchor
         moved = np.sqrt(np.max(np.einsum("pd,pd->p", shift, shift), initial=0.0))
         due = self.steps % self.model.numerics.reorder_interval == 0
-        if self.steps > 0 and (due or self.comm.allreduce(moved, op=_op("MAX")) > 0.5 * MARGIN * self.model.spacing):
-            self._repartition()
+        if self.steps > 0 and (due or _unbalanced(self.comm.allgather((moved, int(self.owned.sum()))), self.model)):
+            self._repartition(keep_operators=not due)
         super().step(dt)
         self._refresh_halo()
 
@@ -120,14 +136,67 @@ class DecomposedTimeStepper(TimeStepper):
     def _largest_fluid_speed(self, velocity: np.ndarray, fluid: np.ndarray) -> float:
         return self.comm.allreduce(integration.largest_speed(velocity, fluid & self.owned), op=_op("MAX"))
 
+    def _counted_rows(self) -> np.ndarray:
+        return self.owned
+
+    def _totals(self, values: np.ndarray) -> np.ndarray:
+        return self.comm.allreduce(values)
+
     def remove(self, leaving: np.ndarray) -> None:
-        raise NotImplementedError("taking particles out of a run over ranks is not implemented yet")
+        """Take the rows ``leaving`` out (every rank the copies it holds of the same particles): as one process
+        does, and out of the halo's send and receive lists."""
+        gone = self.particles.ident[leaving]
+        held = np.sort(self.particles.ident)  # The anchor's order
+        self._anchor = self._anchor[~np.isin(held, gone)]
+        super().remove(leaving)
+        kept = lambda idents: idents[~np.isin(idents, gone)]  # noqa: E731
+        self._owned_idents = kept(self._owned_idents)
+        self._sent = {rank: kept(idents) for rank, idents in self._sent.items()}
+        self._received = {rank: kept(idents) for rank, idents in self._received.items()}
+        self._rows = None
 
     def state(self) -> tuple[dict, dict]:
-        raise NotImplementedError("checkpoints of a run over ranks are not implemented yet")
+        """The plain values of :meth:`TimeStepper.state` (the diagnostics' totals over the ranks); the arrays by
+        particle are those of the whole run's particles (:meth:`pycpm.ranks.GatheredStepper.state`)."""
+        return {}, super().state()[1]
 
     def restore(self, arrays: dict, values: dict) -> None:
-        raise NotImplementedError("checkpoints of a run over ranks are not implemented yet")
+        """:meth:`TimeStepper.restore` from a state whose arrays run over the whole run's particles by ident (its
+        viscous operators' rows too, their neighbours numbered so): this rank's rows of them, each row's neighbours
+        those this rank holds (all, for an owned row: they are within r_e)."""
+        ident = self.particles.ident
+        local = {name: arrays[name][ident] for name in arrays if name.startswith("diagnostics.")}
+        if "viscous.offsets" in arrays:
+            whole = NeighbourList(arrays["viscous.offsets"], arrays["viscous.indices"], self.radius)
+            renumber = np.full(len(whole.offsets) - 1, -1)
+            renumber[ident] = np.arange(len(ident))
+            neighbours, pairs = whole.select(ident, renumber)
+            local |= {
+                "viscous.offsets": neighbours.offsets,
+                "viscous.indices": neighbours.indices,
+                "viscous.gradient": arrays["viscous.gradient"][pairs],
+                "viscous.laplacian": arrays["viscous.laplacian"][pairs],
+                "viscous.fit_order": arrays["viscous.fit_order"][ident],
+            }
+        super().restore(local, values)
+        self._anchor = self.particles.position[self._map().by_ident].copy()
+
+    def owned_operators(self) -> dict | None:
+        """The owned rows of the viscous operators the next step reuses (None before the first step): their idents,
+        their neighbour lists numbered by ident, and the coefficients of those pairs and rows."""
+        if self.viscous_operators is None:
+            return None
+        neighbours, coefficients = self.viscous_operators
+        rows = np.flatnonzero(self.owned)
+        mine, pairs = neighbours.select(rows, self.particles.ident)
+        return {
+            "ident": self.particles.ident[rows],
+            "counts": mine.counts(),
+            "indices": mine.indices,
+            "gradient": coefficients.gradient[pairs],
+            "laplacian": coefficients.laplacian[pairs],
+            "fit_order": coefficients.fit_order[rows],
+        }
 
     # Rows ------------------------------------------------------------------------------------------------
 
@@ -158,6 +227,7 @@ class DecomposedTimeStepper(TimeStepper):
 
     def exchange_values(self, values: list[np.ndarray]) -> list[np.ndarray]:
         """Give the halo rows of per-row ``values`` their owners' values, in place (owned rows are sent, kept)."""
+        started = time.perf_counter()
         rows = self._map()
         outgoing = [
             [array[rows.sent[rank]] for array in values] if rank in rows.sent else None
@@ -167,6 +237,7 @@ class DecomposedTimeStepper(TimeStepper):
             if arrays is not None:
                 for array, received in zip(values, arrays):
                     array[rows.received[rank]] = received
+        self.exchange_time += time.perf_counter() - started
         return values
 
     def _refresh_halo(self) -> None:
@@ -177,9 +248,11 @@ class DecomposedTimeStepper(TimeStepper):
 
     # Repartition -----------------------------------------------------------------------------------------
 
-    def _repartition(self) -> None:
+    def _repartition(self, keep_operators: bool) -> None:
         """New cuts from the owned particles' positions; each owned particle sent to its new owner and its halo
-        holders; the viscous operators recomputed (as a reorder does)."""
+        holders. The viscous operators go with their particles where ``keep_operators`` (a repartition between the
+        reorders, which one process does not do), else are recomputed at the next step (as after a reorder)."""
+        started = time.perf_counter()
         p, d = self.particles, self.diagnostics
         owned = self.owned
         histogram_range = (
@@ -189,26 +262,41 @@ class DecomposedTimeStepper(TimeStepper):
         counts = np.histogram(p.position[owned, 0], bins=BINS, range=histogram_range)[0]
         cuts = _cuts_from_histogram(self.comm.allreduce(counts), histogram_range, self.comm.size)
         carried = {name: getattr(d, name) for name in DIAGNOSTIC_ARRAYS if len(getattr(d, name)) == len(p)}
-        local, extra, self._owned_idents, self._sent, self._received = self._exchange(p, owned, carried, cuts)
+        operators = self.owned_operators() if keep_operators else None
+        local, extra, self._owned_idents, self._sent, self._received = self._exchange(
+            p, owned, carried, cuts, operators
+        )
         for name in DIAGNOSTIC_ARRAYS:
             setattr(d, name, extra.get(name, np.zeros(0, getattr(d, name).dtype)))
         self.particles = local
         self.viscous_operators = None
+        if "viscous" in extra:
+            rows, gradient, laplacian, fit_order = extra["viscous"]
+            neighbours = NeighbourList(rows.offsets, rows.indices, self.radius)
+            self.viscous_operators = neighbours, TaylorCoefficients(gradient, laplacian, fit_order)
         self._anchor = local.position.copy()
         self._rows = None
+        self.repartitions += 1
+        self.repartition_time += time.perf_counter() - started
 
-    def _exchange(self, particles: ParticleSet, owned: np.ndarray, carried: dict, cuts: np.ndarray):
-        """Send every owned row to each rank whose slab, widened by the halo, holds it. Returns this rank's new set
-        (rows by increasing ident), the ``carried`` arrays for it, its owned idents, and per rank the idents of
-        the halo copies it sends that rank after each step and of those it receives from it."""
+    def _exchange(
+        self, particles: ParticleSet, owned: np.ndarray, carried: dict, cuts: np.ndarray, operators: dict | None = None
+    ):
+        """Send every owned row to each rank whose slab, widened by the halo, holds it, with its ``operators`` row
+        (:meth:`owned_operators`) if given. Returns this rank's new set (rows by increasing ident), the ``carried``
+        arrays for it (and under "viscous" its operators' rows), its owned idents, and per rank the idents of the
+        halo copies it sends that rank after each step and of those it receives from it."""
         x, size = particles.position[:, 0], self.comm.size
         bounds = np.concatenate([[-np.inf], cuts, [np.inf]])
         owner = _slab_of(x, cuts)
+        owned_rows = np.flatnonzero(owned)
         outgoing = []
         for target in range(size):
             near = owned & (x >= bounds[target] - self.halo_width) & (x < bounds[target + 1] + self.halo_width)
             rows = np.flatnonzero(near)
             outgoing.append(_pack(particles, rows, carried, owner[rows] == target))
+            if operators is not None:
+                outgoing[-1] |= _operator_rows(operators, np.searchsorted(owned_rows, rows))
         local, extra, mine, lost = _unpack(self.comm.alltoall(outgoing), particles)
         if self.comm.allreduce(lost):  # Every rank raises, or none
             raise RuntimeError("an owned dummy particle's wall particle is on no rank near it: the halo is too thin")
@@ -275,6 +363,14 @@ class DecomposedSolver:
         return residual / np.where(scale > 0, scale, 1.0)
 
 
+def _unbalanced(ranks: list[tuple[float, int]], model) -> bool:
+    """Whether a repartition is due between the reorders, from each rank's (farthest move since the last one, owned
+    particles): a particle moved by half the halo's ``MARGIN``, or a rank owns more than ``IMBALANCE`` over the
+    mean."""
+    moved, owned = np.array(ranks).T
+    return bool(moved.max() > 0.5 * MARGIN * model.spacing or owned.max() > (1.0 + IMBALANCE) * owned.mean())
+
+
 def _op(name: str):
     """The MPI reduction ``name`` (MIN, MAX) of mpi4py, imported where a run is decomposed."""
     from mpi4py import MPI
@@ -286,6 +382,26 @@ def _cuts(x: np.ndarray, size: int) -> np.ndarray:
     """Cuts that put equal counts of ``x`` (all particles' x, known to every rank) in ``size`` slabs."""
     span = (float(x.min()), float(x.max()))
     return _cuts_from_histogram(np.histogram(x, bins=BINS, range=span)[0], span, size)
+
+
+def _slab_widths(x: np.ndarray, size: int) -> np.ndarray:
+    """The widths along x of the ``size`` slabs of :func:`_cuts`, the outer ones to the outermost particles."""
+    edges = np.concatenate([[x.min()], np.clip(_cuts(x, size), x.min(), x.max()), [x.max()]])
+    return np.diff(edges)
+
+
+def _check_slabs(x: np.ndarray, size: int, radius: float) -> None:
+    """Refuse (NotDecomposable) ``size`` slabs of which one is narrower than the influence radius: its rank would own
+    less than one particle's neighbourhood and hold mostly halo."""
+    widths = _slab_widths(x, size)
+    if widths.min() >= radius:
+        return
+    most = next((n for n in range(size - 1, 1, -1) if _slab_widths(x, n).min() >= radius), 1)
+    raise NotDecomposable(
+        f"{size} processes are more than this case's work: the slab of rank {int(np.argmin(widths))} along x is "
+        f"{widths.min():.3g} m wide, narrower than the influence radius r_e = {radius:.3g} m; start at most {most} "
+        "processes"
+    )
 
 
 def _cuts_from_histogram(counts: np.ndarray, span: tuple[float, float], size: int) -> np.ndarray:
@@ -310,6 +426,21 @@ def _pack(particles: ParticleSet, rows: np.ndarray, carried: dict, owned_there: 
     return arrays
 
 
+def _operator_rows(operators: dict, rows: np.ndarray) -> dict:
+    """Rows ``rows`` of :meth:`DecomposedTimeStepper.owned_operators`: per row its neighbour count and fit order, per
+    pair (``pairs.``) the neighbour's ident and the coefficients."""
+    offsets = np.concatenate([[0], np.cumsum(operators["counts"])])
+    everyone = np.arange(int(operators["indices"].max(initial=0)) + 1)
+    selected, pairs = NeighbourList(offsets, operators["indices"], 0.0).select(rows, everyone)
+    return {
+        "ops.counts": selected.counts(),
+        "ops.fit_order": operators["fit_order"][rows],
+        "pairs.indices": selected.indices,
+        "pairs.gradient": operators["gradient"][pairs],
+        "pairs.laplacian": operators["laplacian"][pairs],
+    }
+
+
 def _arrays(particles: ParticleSet) -> dict:
     return {name: value for name, value in vars(particles).items() if isinstance(value, np.ndarray)}
 
@@ -318,8 +449,9 @@ def _unpack(incoming: list[dict], like: ParticleSet):
     """This rank's set from what every rank sent it, by increasing ident; a dummy whose wall particle did not come
     (the halo's outer edge) is left out. Returns the set, the carried arrays, the owned mask and how many owned
     rows were left out so (none, unless the halo is too thin)."""
-    names = [name for name in incoming[0] if name != "owned_there"]
+    names = [name for name in incoming[0] if name != "owned_there" and not name.startswith("pairs.")]
     joined = {name: np.concatenate([packet[name] for packet in incoming]) for name in names}
+    pairs = {name: np.concatenate([packet[name] for packet in incoming]) for name in incoming[0] if "pairs." in name}
     mine = np.concatenate([packet["owned_there"] for packet in incoming])
     order = np.argsort(joined["ident"], kind="stable")
     joined = {name: value[order] for name, value in joined.items()}
@@ -331,5 +463,20 @@ def _unpack(incoming: list[dict], like: ParticleSet):
     joined = {name: value[keep] for name, value in joined.items()}
     joined["nearest_wall"] = np.where(joined["nearest_wall"] >= 0, new_row[wall_row[keep]], -1)
     extra = {name.removeprefix("extra."): joined.pop(name) for name in list(joined) if name.startswith("extra.")}
+    if pairs:  # The operators' rows, in the new row order, their neighbours renumbered as the new rows (or left out)
+        joined.pop("ops.counts")
+        fit_order = joined.pop("ops.fit_order")  # In the new row order, as every per-row array
+        counts = np.concatenate([packet["ops.counts"] for packet in incoming])  # In the order the pairs came
+        arriving = NeighbourList(np.concatenate([[0], np.cumsum(counts)]), pairs["pairs.indices"], 0.0)
+        renumber = np.full(int(max(ident.max(initial=0), arriving.indices.max(initial=0))) + 1, -1)
+        renumber[joined["ident"]] = np.arange(len(joined["ident"]))
+        rows = np.flatnonzero(keep)
+        neighbours, kept_pairs = arriving.select(order[rows], renumber)
+        extra["viscous"] = (
+            neighbours,
+            pairs["pairs.gradient"][kept_pairs],
+            pairs["pairs.laplacian"][kept_pairs],
+            fit_order,
+        )
     local = ParticleSet(**joined, fluid_names=like.fluid_names, wall_names=like.wall_names)
     return local, extra, mine[keep], int(np.sum(mine & ~keep))

@@ -85,7 +85,8 @@ class ProbeOutput(Observer):
 
 
 class SnapshotOutput(Observer):
-    """A VTK snapshot every ``output.snapshot_interval`` (``snapshots/particles.pvd``)."""
+    """A VTK snapshot every ``output.snapshot_interval`` (``snapshots/particles.pvd``; over MPI processes a
+    ``.pvtu`` of one piece per process)."""
 
     def __init__(self, simulation):
         case, plan = simulation.case, simulation.schedule
@@ -98,7 +99,8 @@ class SnapshotOutput(Observer):
 
     def observe(self, simulation) -> None:
         if _due(simulation.time, self._plan.next_snapshot):
-            self.writer.write(simulation.particles, simulation.time)
+            pieces = getattr(simulation.stepper, "pieces", None)  # Over MPI processes: each one's rows (pycpm.ranks)
+            self.writer.write(simulation.particles, simulation.time, pieces)
             self._plan.next_snapshot += self._interval
 
 

@@ -13,6 +13,8 @@ import numba
 #: What MPI launchers set in each process they start: Open MPI's mpiexec, MPICH's Hydra (and Intel MPI), Slurm's
 #: srun (per job step: SLURM_NTASKS is the allocation's, set also for a single process in a batch job).
 LAUNCHER_SIZES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_STEP_NUM_TASKS")
+#: The same launchers' rank of each process.
+LAUNCHER_RANKS = ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "SLURM_PROCID")
 
 
 def launched_processes() -> int:
@@ -26,6 +28,15 @@ def launched_processes() -> int:
         if value.isdigit():
             return int(value)
     return 1
+
+
+def launched_rank() -> int:
+    """This process's rank among those its MPI launcher started (0 without a launcher)."""
+    for name in LAUNCHER_RANKS:
+        value = os.environ.get(name, "")
+        if value.isdigit():
+            return int(value)
+    return 0
 
 
 def available_threads() -> int:

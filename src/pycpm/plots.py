@@ -109,7 +109,9 @@ def plot_run(directory: Path) -> list[Path]:
         written.append(out / f"{kind}.png")
         figure.savefig(written[-1], dpi=110)
         plt.close(figure)
-    snapshots = sorted((directory / "snapshots").glob("particles_*.vtu"))
+    snapshots = sorted(
+        [*(directory / "snapshots").glob("particles_*.vtu"), *(directory / "snapshots").glob("particles_*.pvtu")]
+    )
     if snapshots:
         last = read_snapshot(snapshots[-1])
         written.append(_snapshot_figure(last, case, out / "particles.png"))

@@ -56,18 +56,22 @@ class RunSummary:
     pocket_limited_steps: int  # Steps whose length an air pocket's natural period set (Simulation._time_step)
     warnings: list = field(default_factory=list)
     probes: dict = field(default_factory=dict)  # Each pressure probe's peak, its time and impulse (probes.csv)
+    processes: list = field(default_factory=list)  # Over MPI processes: each one's particles and seconds (pycpm.ranks)
 
 
 class Simulation:
     """A case run into an output folder (its files: README, "Command line")."""
 
-    def __init__(self, case: Case, output: Path, solver: str | None = None, restart: Path | None = None):
-        """A new run of ``case``, or with ``restart`` (a run's output folder) the continuation of that run."""
+    def __init__(
+        self, case: Case, output: Path, solver: str | None = None, restart: Path | None = None, make_stepper=stepper_for
+    ):
+        """A new run of ``case``, or with ``restart`` (a run's output folder) the continuation of that run;
+        ``make_stepper(case, particles, solver)``: its stepper (a run over MPI processes: :mod:`pycpm.ranks`)."""
         self.case = case
         self.output = Path(output)
         resumed = None if restart is None else _read_checkpoint(Path(restart), case)
         self.particles = build_particles(case) if resumed is None else resumed.particles
-        self.stepper = stepper_for(case, self.particles, solver)
+        self.stepper = make_stepper(case, self.particles, solver)
         if resumed is not None:
             resumed.restore(self.stepper)
         self.schedule = (
@@ -147,6 +151,7 @@ class Simulation:
             max_unfitted_fraction=plan.max_unfitted_fraction,
             warnings=self.warnings + self._removal_warnings(),
             probes=self._pressure_peaks(),
+            processes=getattr(self.stepper, "per_process", list)(),
         )
         write_text(out / "summary.json", json.dumps(summary.__dict__, indent=2) + "\n")
         return summary

@@ -3,7 +3,7 @@
 Usage: ``[mpiexec -n N] python decomposed_steps.py CASE STEPS OUT.npz [KEY=VALUE ...]``. Without
 mpiexec it runs the serial stepper. Both solve the PPE with petsc-mumps and take the stable step;
 rank 0 saves every particle's position, velocity and pressure by increasing number, the steps, and
-per rank the owned and held counts.
+per rank the owned and held counts and the repartitions.
 """
 
 import sys
@@ -47,7 +47,7 @@ piece = {
     "pressure": p.pressure[owned],
 }
 pieces = comm.gather(piece, root=0)
-counts = comm.gather((int(owned.sum()), len(p)), root=0)
+counts = comm.gather((int(owned.sum()), len(p), getattr(stepper, "repartitions", 0)), root=0)
 if comm.rank == 0:
     joined = {key: np.concatenate([q[key] for q in pieces]) for key in piece}
     order = np.argsort(joined["ident"])

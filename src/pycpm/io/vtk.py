@@ -1,4 +1,4 @@
-"""Particle snapshots as VTK unstructured grids (.vtu) with a .pvd index for ParaView."""
+"""Particle snapshots as VTK unstructured grids (.vtu, or .pvtu of pieces) with a .pvd index for ParaView."""
 
 import os
 import xml.etree.ElementTree as ElementTree
@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 from pyevtk.hl import pointsToVTK
-from pyevtk.vtk import VtkGroup
+from pyevtk.vtk import VtkGroup, VtkParallelFile, VtkPUnstructuredGrid
 
 from pycpm.particles import ParticleSet
 
 
 class SnapshotWriter:
-    """Writes ``particles_NNNNNN.vtu`` files and keeps ``particles.pvd`` listing them."""
+    """Writes ``particles_NNNNNN.vtu`` files (or, for a run over MPI processes, ``particles_NNNNNN.pvtu`` of one
+    piece per process in ``particles_NNNNNN/``) and keeps ``particles.pvd`` listing them."""
 
     def __init__(self, directory: Path, atmospheric_pressure: float, written: list | None = None):
         """``written``: the (file, time) entries of a run being continued, whose numbering goes on."""
@@ -21,14 +22,49 @@ class SnapshotWriter:
         self.atmospheric_pressure = atmospheric_pressure
         self.written: list[tuple[str, float]] = list(written or [])
 
-    def write(self, particles: ParticleSet, time: float) -> Path:
+    def write(self, particles: ParticleSet, time: float, pieces: list[np.ndarray] | None = None) -> Path:
+        """The snapshot of ``particles`` at ``time``; with ``pieces`` (rows of ``particles``, one array per MPI
+        process) a parallel file of one piece each, which ParaView reads as one data set."""
         name = f"particles_{len(self.written):06d}"
-        temporary = self.directory / f".{name}.tmp"
-        _write_vtu(temporary, particles, self.atmospheric_pressure)
-        final = self.directory / f"{name}.vtu"
-        os.replace(f"{temporary}.vtu", final)
+        if pieces is None:
+            final = self._piece(self.directory / name, particles, slice(None))
+        else:
+            (self.directory / name).mkdir(exist_ok=True)
+            sources = [
+                self._piece(self.directory / name / f"rank_{k}", particles, rows) for k, rows in enumerate(pieces)
+            ]
+            final = self._parallel(name, [f"{name}/{source.name}" for source in sources], particles)
         self.written.append((final.name, time))
         self._write_index()
+        return final
+
+    def _piece(self, path: Path, particles: ParticleSet, rows) -> Path:
+        temporary = path.with_name(f".{path.name}.tmp")
+        pointsToVTK(
+            str(temporary), *_points(particles, rows), data=_point_data(particles, rows, self.atmospheric_pressure)
+        )
+        os.replace(f"{temporary}.vtu", f"{path}.vtu")
+        return path.with_suffix(".vtu")
+
+    def _parallel(self, name: str, sources: list[str], particles: ParticleSet) -> Path:
+        """``name.pvtu`` over the pieces ``sources`` (paths relative to it)."""
+        temporary = self.directory / f".{name}.tmp"
+        grid = VtkParallelFile(str(temporary), VtkPUnstructuredGrid)
+        grid.openGrid()
+        grid.openData("PPoint", scalars="pressure", vectors="velocity")
+        for key, values in _point_data(particles, slice(0, 0), self.atmospheric_pressure).items():
+            columns = values if isinstance(values, tuple) else (values,)
+            grid.addHeader(key, dtype=columns[0].dtype, ncomp=len(columns))
+        grid.closeData("PPoint")
+        grid.openElement("PPoints")
+        grid.addHeader("points", dtype=np.dtype(np.float64), ncomp=3)
+        grid.closeElement("PPoints")
+        for source in sources:
+            grid.addPiece(source=source)
+        grid.closeGrid()
+        grid.save()
+        final = self.directory / f"{name}.pvtu"
+        os.replace(f"{temporary}.pvtu", final)
         return final
 
     def _write_index(self) -> None:
@@ -40,32 +76,42 @@ class SnapshotWriter:
         os.replace(f"{temporary}.pvd", self.directory / "particles.pvd")
 
 
-def _write_vtu(path_without_extension: Path, particles: ParticleSet, atmospheric_pressure: float) -> None:
-    def vector(values):
-        columns = [np.ascontiguousarray(values[:, a]) for a in range(values.shape[1])]
-        if len(columns) == 2:
-            columns.append(np.zeros(len(values)))
-        return tuple(columns)
+def _vector(values: np.ndarray) -> tuple:
+    columns = [np.ascontiguousarray(values[:, a]) for a in range(values.shape[1])]
+    if len(columns) == 2:
+        columns.append(np.zeros(len(values)))
+    return tuple(columns)
 
-    x, y, z = vector(particles.position)
-    data = {
-        "velocity": vector(particles.velocity),
-        "pressure": np.ascontiguousarray(particles.pressure - atmospheric_pressure),
-        "absolute_pressure": np.ascontiguousarray(particles.pressure),
-        "density": np.ascontiguousarray(particles.density),
-        "mass": np.ascontiguousarray(particles.mass),
-        "kind": particles.kind.astype(np.int32),
-        "fluid": particles.fluid.astype(np.int32),
-        "wall": particles.wall.astype(np.int32),
-        "normal": vector(particles.normal),
+
+def _points(particles: ParticleSet, rows) -> tuple:
+    return _vector(particles.position[rows])
+
+
+def _point_data(particles: ParticleSet, rows, atmospheric_pressure: float) -> dict:
+    """The arrays of a snapshot of the particles ``rows``, by name (a vector as its three columns)."""
+    pressure = particles.pressure[rows]
+    return {
+        "velocity": _vector(particles.velocity[rows]),
+        "pressure": np.ascontiguousarray(pressure - atmospheric_pressure),
+        "absolute_pressure": np.ascontiguousarray(pressure),
+        "density": np.ascontiguousarray(particles.density[rows]),
+        "mass": np.ascontiguousarray(particles.mass[rows]),
+        "kind": particles.kind[rows].astype(np.int32),
+        "fluid": particles.fluid[rows].astype(np.int32),
+        "wall": particles.wall[rows].astype(np.int32),
+        "normal": _vector(particles.normal[rows]),
     }
-    pointsToVTK(str(path_without_extension), x, y, z, data=data)
 
 
 def read_snapshot(path: Path) -> dict[str, np.ndarray]:
-    """The arrays of a snapshot written here (VTK XML, raw appended data with UInt64 headers), by name;
-    ``points`` is (n, 3)."""
-    raw = Path(path).read_bytes()
+    """The arrays of a snapshot written here (VTK XML, raw appended data with UInt64 headers; a ``.pvtu``: its
+    pieces one after another), by name; ``points`` is (n, 3)."""
+    path = Path(path)
+    if path.suffix == ".pvtu":
+        sources = [piece.get("Source") for piece in ElementTree.parse(path).iter("Piece")]
+        pieces = [read_snapshot(path.parent / source) for source in sources]
+        return {name: np.concatenate([piece[name] for piece in pieces]) for name in pieces[0]}
+    raw = path.read_bytes()
     head, _, appended = raw.partition(b'<AppendedData encoding="raw">')
     data = appended[appended.index(b"_") + 1 :]
     header = ElementTree.fromstring(head.decode() + "</VTKFile>")

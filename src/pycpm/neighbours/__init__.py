@@ -224,6 +224,21 @@ class NeighbourList:
         """Index of the particle that owns each pair (the row index, per pair), computed once."""
         return np.repeat(np.arange(self.n_particles), self.counts())
 
+    def select(self, rows: np.ndarray, renumber: np.ndarray) -> tuple["NeighbourList", np.ndarray]:
+        """The list of the particles ``rows`` (its row k is row ``rows[k]`` here) with each neighbour j renumbered
+        ``renumber[j]`` and left out where that is negative, rows sorted ascending again; and, per pair of it, the
+        pair here it comes from (to take per-pair arrays along)."""
+        counts = self.counts()[rows]
+        row = np.repeat(np.arange(len(rows)), counts)
+        start = np.repeat(self.offsets[rows] - (np.cumsum(counts) - counts), counts)
+        pairs = start + np.arange(len(row))
+        column = renumber[self.indices[pairs]]
+        kept = column >= 0
+        order = np.lexsort((column[kept], row[kept]))
+        pairs, row, column = pairs[kept][order], row[kept][order], column[kept][order]
+        offsets = np.concatenate([[0], np.cumsum(np.bincount(row, minlength=len(rows)))]).astype(self.offsets.dtype)
+        return NeighbourList(offsets, column.astype(self.indices.dtype), self.influence_radius), pairs
+
 
 # Cells per influence radius of the search grid: a cell of r_e / 2 and runs of five cells
 # scan 15.6 r_e^3 (3D) for the 4.2 r_e^3 of the sphere, against 27 r_e^3 with cells of r_e.

@@ -178,7 +178,7 @@ class TimeStepper:
         )
         self._correct(prediction, around, gauge, dt)
         self._move(prediction, around, potential, dt)
-        self._finish(prediction, around, gauge, len(problem.system.particle_of_row))
+        self._finish(prediction, around, gauge, problem.system.particle_of_row)
         self.steps += 1
         self.time += dt
         finished = time.perf_counter()
@@ -375,9 +375,10 @@ class TimeStepper:
             boundary.WALL_GAP * self.model.spacing,
         )
 
-    def _finish(self, prediction: Prediction, around: Surroundings, gauge: np.ndarray, unknowns: int) -> None:
+    def _finish(self, prediction: Prediction, around: Surroundings, gauge: np.ndarray, unknowns: np.ndarray) -> None:
         """The particles' new pressure and density (air: its state on the adiabat, its rho* of Eq. 10 setting only
-        its mass), the viscous operators for the next step and the step's diagnostics."""
+        its mass), the viscous operators for the next step and the step's diagnostics; ``unknowns``: the particle
+        of each PPE unknown."""
         p, phases = self.particles, around.phases
         fluid = prediction.fluid
         p.pressure = gauge + self.model.atmospheric_pressure
@@ -386,17 +387,35 @@ class TimeStepper:
             gamma = self.model.per_fluid("gamma")
             p.density[phases.air] = air.air_density(p, phases.air, gamma, self.model.atmospheric_pressure)
         self.viscous_operators = around.neighbours, around.coefficients
-        interior = fluid & ~around.surface
+        counted = self._counted_rows()
+        interior = fluid & ~around.surface & counted
         water = interior & ~phases.air
-        density_error = (
-            np.mean(np.abs(around.density[water] / p.reference_density[water] - 1.0)) if water.any() else 0.0
+        error, waters, unfitted, fluids, unknowns = self._totals(
+            np.array(
+                [
+                    np.sum(np.abs(around.density[water] / p.reference_density[water] - 1.0)),
+                    np.sum(water),
+                    np.sum(interior & (around.coefficients.fit_order < 2)),
+                    np.sum(fluid & counted),
+                    np.sum(counted[unknowns]),
+                ],
+                dtype=float,
+            )
         )
         self.diagnostics = StepDiagnostics(
             surface=around.surface,
             wet=around.wet,
-            unknowns=unknowns,
+            unknowns=int(unknowns),
             fluid_neighbours=np.where(fluid, around.fluid_neighbours, 0),
-            density_error=float(density_error),
-            unfitted_fraction=float(np.sum(interior & (around.coefficients.fit_order < 2)) / max(1, np.sum(fluid))),
+            density_error=float(error / waters) if waters else 0.0,
+            unfitted_fraction=float(unfitted / max(1.0, fluids)),
             pocket_period=around.pocket_period,
         )
+
+    def _counted_rows(self) -> np.ndarray:
+        """The rows whose particles the step's diagnostics count (a decomposed stepper: the rank's own)."""
+        return np.ones(len(self.particles), bool)
+
+    def _totals(self, values: np.ndarray) -> np.ndarray:
+        """Sums of the counted rows' ``values`` over the run (a decomposed stepper: over all ranks)."""
+        return values

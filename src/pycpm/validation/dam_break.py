@@ -17,6 +17,7 @@ Data: pycpm/validation/data/.
 import time
 from importlib import resources
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from scipy.signal import find_peaks
@@ -74,21 +75,30 @@ def run(resolution: str, out: Path) -> Validation:
     )
 
 
-def run_case(name, overrides, resolution, out, tolerances, stable_until, impact_check=False) -> Validation:
-    """The checks above on the built-in case ``name`` (2D or 3D: its probes front, column_height, P_far_wall),
-    ``tolerances`` those of the front and the column height;
-    the impact's cleanliness is a check with ``impact_check``, a note otherwise."""
-    case = load_case(name, overrides).case
-    started = time.perf_counter()
-    summary = Simulation(case, out).run(progress=False)
+class Measured(NamedTuple):
+    """The figures the validation checks, of a run folder of the dam break (2D or 3D), and the series it plots."""
+
+    shift: float  # The front's time shift (T)
+    front: float  # Its largest relative error after the shift, 0.5 <= T <= 3
+    height: float  # The column height's largest relative error, tau <= 3
+    peak: float  # The far-wall sensor's first impact (T <= 4) [Pa], its time [s] and its maxima
+    peak_time: float
+    maxima: int
+    step_peak: float  # The same of the per-step face value (probes_raw.csv)
+    step_maxima: int
+    impacts: int  # Steps to T = 4
+    series: dict  # T, Z, tau, H, t, sensor, steps, readings
+
+
+def measure(out: Path) -> Measured:
+    """The validation's figures of the run in ``out`` (its probes front, column_height, P_far_wall)."""
     probes = read_probes(out)
     every_step = read_probes(out, raw=True)  # The pressure probes' reading at every step (probes_raw.csv)
     t = probes["time"]
     T, tau = t * np.sqrt(2 * GRAVITY / WIDTH), t * np.sqrt(GRAVITY / WIDTH)
     Z, H = probes["front"] / WIDTH, probes["column_height"] / (2 * WIDTH)
-    front_data = reference("martin_moyce_1952_front.csv")
+    shift, front = front_error(T, Z, reference("martin_moyce_1952_front.csv"))
     height_data = reference("martin_moyce_1952_height.csv")
-    shift, front = front_error(T, Z, front_data)
     heights = height_data[(height_data[:, 0] <= 3.0) & (height_data[:, 0] <= tau.max())]
     height = float(np.max(np.abs(np.interp(heights[:, 0], tau, H) / heights[:, 1] - 1.0)))
     steps, readings = every_step["time"][1:], every_step["P_far_wall"][1:]  # After each step (row 0: t = 0)
@@ -96,6 +106,25 @@ def run_case(name, overrides, resolution, out, tolerances, stable_until, impact_
     peak, peak_time, maxima = impact_peak(t[first_impact], probes["P_far_wall"][first_impact])
     step_impact = steps * np.sqrt(2 * GRAVITY / WIDTH) <= 4.0
     step_peak, _, step_maxima = impact_peak(steps[step_impact], readings[step_impact])
+    series = {"T": T, "Z": Z, "tau": tau, "H": H, "t": t, "sensor": probes["P_far_wall"]}
+    series |= {"steps": steps, "readings": readings}
+    impacts = int(np.count_nonzero(step_impact))
+    return Measured(shift, front, height, peak, peak_time, maxima, step_peak, step_maxima, impacts, series)
+
+
+def run_case(name, overrides, resolution, out, tolerances, stable_until, impact_check=False) -> Validation:
+    """The checks above on the built-in case ``name`` (2D or 3D: its probes front, column_height, P_far_wall),
+    ``tolerances`` those of the front and the column height;
+    the impact's cleanliness is a check with ``impact_check``, a note otherwise."""
+    case = load_case(name, overrides).case
+    started = time.perf_counter()
+    summary = Simulation(case, out).run(progress=False)
+    m = measure(out)
+    shift, front, height, peak, peak_time, maxima = m.shift, m.front, m.height, m.peak, m.peak_time, m.maxima
+    front_data = reference("martin_moyce_1952_front.csv")
+    height_data = reference("martin_moyce_1952_height.csv")
+    T, Z, tau, H, t = (m.series[key] for key in ("T", "Z", "tau", "H", "t"))
+    steps, readings = m.series["steps"], m.series["readings"]
     checks = [
         Check(
             f"front: max |Z/Z_data - 1|, 0.5 <= T <= 3, shift {shift:+.3f}",
@@ -134,8 +163,8 @@ def run_case(name, overrides, resolution, out, tolerances, stable_until, impact_
         f"far-wall sensor peak {peak:.0f} Pa at t = {peak_time:.4f} s "
         f"(T = {peak_time * np.sqrt(2 * GRAVITY / WIDTH):.2f}), "
         f"{maxima} maxima standing out by {PROMINENCE:g} of it within {IMPACT_WINDOW:g} s of the arrival; "
-        f"read every step before the window ({np.count_nonzero(step_impact)} steps to T = 4): peak {step_peak:.0f} Pa, "
-        f"{step_maxima} such maxima",
+        f"read every step before the window ({m.impacts} steps to T = 4): peak {m.step_peak:.0f} Pa, "
+        f"{m.step_maxima} such maxima",
     ]
     path = figure(
         out / f"{name.replace('-', '_')}.png",
@@ -157,7 +186,7 @@ def run_case(name, overrides, resolution, out, tolerances, stable_until, impact_
             (
                 "t [s]",
                 "far-wall gauge pressure [Pa]",
-                [(steps, readings, "pycpm, P_far_wall, every step"), (t, probes["P_far_wall"], "pycpm, P_far_wall")],
+                [(steps, readings, "pycpm, P_far_wall, every step"), (t, m.series["sensor"], "pycpm, P_far_wall")],
             ),
         ],
     )
