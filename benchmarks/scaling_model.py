@@ -9,7 +9,7 @@ The model of one step on P processes of a square (2D) or cubic (3D) tank of N pa
 
 - the rest of the step: ``c`` seconds per particle held, N / P owned plus the halo, 2 h n^(d-1)
   particles (h = 5 r_e / L0 + 4 spacings each side, n = N^(1/d) particles along an edge); ``c`` from the
-  measured rest of the step over 2 processes per particle held;
+  measured step over 2 processes less its solve and halo exchanges, per particle held;
 - the solve: ``s`` seconds per owned unknown (fitted over 2 processes, where it includes hypre's set-up
   and its exchanges), plus ``k`` allreduces a solve each costing the latency times log2(P);
 - halo exchanges: 3 a step, each 2 messages of the halo's state (``B`` bytes a particle) over the network;
@@ -45,7 +45,7 @@ def fit(one: dict, two: dict, run: dict) -> dict:
     steps = run["steps"]
     gathered = max(p["gather_s"] for p in run["processes"]) / steps / sum(run["particles"].values())
     return {
-        "c": (two["step_s"] - two["solve_s"]) / held,
+        "c": (two["step_s"] - two["solve_s"] - two["halo_s"]) / held,
         "s": two["solve_s"] / max(two["owned"]),
         "g": gathered,
         "one_process_step": one["step_s"],

@@ -95,7 +95,10 @@ def test_the_3d_dam_break_over_two_ranks(tmp_path):
 
 def test_a_repartition_comes_early_for_a_move_of_half_the_margin_or_an_imbalance():
     model = SimpleNamespace(spacing=0.01)  # Half the margin: 2 cm
-    assert not _unbalanced([(0.019, 100), (0.0, 100)], model)
-    assert _unbalanced([(0.0, 100), (0.021, 100)], model)
-    assert not _unbalanced([(0.0, 109), (0.0, 91)], model)  # 9 % over the mean
-    assert _unbalanced([(0.0, 89), (0.0, 111)], model)
+    assert not _unbalanced([(0.019, 100), (0.0, 100)], model, 0.0)
+    assert _unbalanced([(0.0, 100), (0.021, 100)], model, 0.0)
+    assert not _unbalanced([(0.0, 109), (0.0, 91)], model, 0.0)  # 9 % over the mean
+    assert _unbalanced([(0.0, 89), (0.0, 111)], model, 0.0)
+    # Where the last cuts could not do better than 8 %, not again before 13 %
+    assert not _unbalanced([(0.0, 88), (0.0, 112)], model, 0.08)
+    assert _unbalanced([(0.0, 86), (0.0, 114)], model, 0.08)

@@ -20,6 +20,7 @@ from pycpm import cli
 from pycpm.case import load_case
 from pycpm.decomposition import DecomposedTimeStepper, NotDecomposable
 from pycpm.generation.builder import build_particles
+from pycpm.simulation import Simulation
 from pycpm.stepping import model_of
 from pycpm.io.probe_file import read_series
 from pycpm.io.vtk import read_snapshot
@@ -167,23 +168,44 @@ def _rank_pid(parent: int, rank: int, timeout: float = 60.0) -> int:
 
 
 @needs_petsc
-def test_sigterm_on_another_rank_stops_every_rank_after_the_step_with_a_checkpoint(tmp_path):
+@pytest.mark.parametrize("ranks_signalled", [(1,), (0, 1)])
+def test_a_signal_on_any_rank_stops_every_rank_after_the_step_with_a_checkpoint(tmp_path, ranks_signalled):
+    # SIGTERM on rank 1 alone (passed to rank 0 with the step's state), or SIGINT on every rank as MPICH's launcher
+    # sends it (one stop, not rank 0's "second SIGINT, stop at once"); then a restart goes on from the checkpoint
     out = tmp_path / "run"
-    run = _run(out, 2, "dam-break", "--set", "end_time=2", wait=False)
-    follower = _rank_pid(run.pid, 1)
+    number = signal.SIGTERM if ranks_signalled == (1,) else signal.SIGINT
+    quick = ["--set", "particle_spacing=0.005", "--set", "output.checkpoint_interval=0.01"]
+    run = _run(out, 2, "dam-break", "--set", "end_time=2", *quick, wait=False)
+    pids = [_rank_pid(run.pid, rank) for rank in ranks_signalled]
     deadline = time.time() + 300
-    while not (out / "checkpoint.npz").is_file() and time.time() < deadline:  # The first at t = 0.1 s
-        time.sleep(0.5)
-    os.kill(follower, signal.SIGTERM)
+    while not (out / "checkpoint.npz").is_file() and time.time() < deadline:  # The first at t = 0.01 s
+        time.sleep(0.2)
+    for pid in pids:
+        os.kill(pid, number)
     _, stderr = run.communicate(timeout=300)
     assert run.returncode == 130, stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "interrupted" and "SIGTERM" in summary["reason"]
-    assert 0.1 <= summary["simulated_time"] < 2
+    assert summary["status"] == "interrupted" and summary["reason"].startswith(f"stopped by {number.name}")
+    if 0 not in ranks_signalled:  # Rank 0 says whose signal it was
+        assert summary["reason"].startswith("stopped by SIGTERM on rank 1 after the step")
+    assert 0.01 <= summary["simulated_time"] < 2
     _, rows = _series(out)
     assert rows[-1, 0] <= summary["simulated_time"] + 1e-12
-    restart = _run(out, 1, "dam-break", "--set", f"end_time={summary['simulated_time'] + 0.005}", "--restart", str(out))
+    end = f"end_time={summary['simulated_time'] + 0.005}"
+    restart = _run(out, 1, "dam-break", "--set", end, *quick, "--restart", str(out))
     assert restart.returncode == 0, restart.stderr[-3000:]
+
+
+@needs_petsc
+def test_a_checkpoint_before_the_first_step_goes_on_over_processes(tmp_path):
+    # A run stopped before its first step (as by a signal then): its checkpoint's diagnostics by particle are empty
+    overrides = ["output.snapshot_interval=0.01", "end_time=0.005"]
+    simulation = Simulation(load_case("dam-break", overrides).case, tmp_path / "run")
+    simulation.stepper.stop_requested = "the test"
+    assert simulation.run(progress=False).status == "interrupted" and simulation.stepper.steps == 0
+    second = _run(tmp_path / "run", 2, "dam-break", "--set", "end_time=0.005", "--restart", str(tmp_path / "run"))
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["steps"] == 5
 
 
 @needs_petsc

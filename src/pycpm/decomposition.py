@@ -29,7 +29,8 @@ Which particles a rank holds is fixed between repartitions, which come on the st
 serial stepper reorders its particles by cell (``numerics.reorder_interval``), so that the one
 stage that keeps something from the last step (the viscous operators) is recomputed on the same
 steps as in one process; and earlier where particles have moved by more than half the halo's
-``MARGIN`` since, or where a rank owns more than ``IMBALANCE`` (10 %) over the mean. Such a
+``MARGIN`` since, or where a rank owns more than ``IMBALANCE`` (10 %) over the mean (and more than
+just after the last repartition). Such a
 repartition comes on a step where one process keeps the viscous operators:
 each particle's row of them goes with it, its neighbours renumbered as the new rows. A repartition
 places the cuts anew and sends each particle to its new owner (migration) and its halo copies to
@@ -116,6 +117,7 @@ class DecomposedTimeStepper(TimeStepper):
         super().__init__(model, local, walls, "superlu")
         self.solver = DecomposedSolver(self, solver_name)
         self._anchor = local.position.copy()  # Rows by increasing ident, as the exchange leaves them
+        self._settled = _imbalance(np.array(comm.allgather(len(self._owned_idents))))  # Just after the cuts
 
     # What the serial stepper does, over all ranks ------------------------------------------------------
 
@@ -124,7 +126,8 @@ class DecomposedTimeStepper(TimeStepper):
         shift = self.particles.position[self._map().by_ident] - self._anchor
         moved = np.sqrt(np.max(np.einsum("pd,pd->p", shift, shift), initial=0.0))
         due = self.steps % self.model.numerics.reorder_interval == 0
-        if self.steps > 0 and (due or _unbalanced(self.comm.allgather((moved, int(self.owned.sum()))), self.model)):
+        ranks = self.comm.allgather((moved, int(self.owned.sum())))
+        if self.steps > 0 and (due or _unbalanced(ranks, self.model, self._settled)):
             self._repartition(keep_operators=not due)
         super().step(dt)
         self._refresh_halo()
@@ -156,16 +159,23 @@ class DecomposedTimeStepper(TimeStepper):
         self._rows = None
 
     def state(self) -> tuple[dict, dict]:
+        raise NotImplementedError("a run over processes is checkpointed whole: pycpm.ranks.GatheredStepper.state")
+
+    def plain_state(self) -> dict:
         """The plain values of :meth:`TimeStepper.state` (the diagnostics' totals over the ranks); the arrays by
-        particle are those of the whole run's particles (:meth:`pycpm.ranks.GatheredStepper.state`)."""
-        return {}, super().state()[1]
+        particle are the whole run's (:meth:`pycpm.ranks.GatheredStepper.state`)."""
+        return super().state()[1]
 
     def restore(self, arrays: dict, values: dict) -> None:
         """:meth:`TimeStepper.restore` from a state whose arrays run over the whole run's particles by ident (its
         viscous operators' rows too, their neighbours numbered so): this rank's rows of them, each row's neighbours
         those this rank holds (all, for an owned row: they are within r_e)."""
         ident = self.particles.ident
-        local = {name: arrays[name][ident] for name in arrays if name.startswith("diagnostics.")}
+        local = {  # Before the first step they are empty
+            name: arrays[name][ident] if len(arrays[name]) else arrays[name]
+            for name in arrays
+            if name.startswith("diagnostics.")
+        }
         if "viscous.offsets" in arrays:
             whole = NeighbourList(arrays["viscous.offsets"], arrays["viscous.indices"], self.radius)
             renumber = np.full(len(whole.offsets) - 1, -1)
@@ -276,6 +286,7 @@ class DecomposedTimeStepper(TimeStepper):
             self.viscous_operators = neighbours, TaylorCoefficients(gradient, laplacian, fit_order)
         self._anchor = local.position.copy()
         self._rows = None
+        self._settled = _imbalance(np.array(self.comm.allgather(len(self._owned_idents))))
         self.repartitions += 1
         self.repartition_time += time.perf_counter() - started
 
@@ -363,12 +374,20 @@ class DecomposedSolver:
         return residual / np.where(scale > 0, scale, 1.0)
 
 
-def _unbalanced(ranks: list[tuple[float, int]], model) -> bool:
+def _unbalanced(ranks: list[tuple[float, int]], model, settled: float) -> bool:
     """Whether a repartition is due between the reorders, from each rank's (farthest move since the last one, owned
     particles): a particle moved by half the halo's ``MARGIN``, or a rank owns more than ``IMBALANCE`` over the
-    mean."""
+    mean and half of it more than just after the last repartition (``settled``: where the cuts cannot do better,
+    not every step)."""
     moved, owned = np.array(ranks).T
-    return bool(moved.max() > 0.5 * MARGIN * model.spacing or owned.max() > (1.0 + IMBALANCE) * owned.mean())
+    return bool(
+        moved.max() > 0.5 * MARGIN * model.spacing or _imbalance(owned) > max(IMBALANCE, settled + 0.5 * IMBALANCE)
+    )
+
+
+def _imbalance(owned: np.ndarray) -> float:
+    """The most particles a rank owns over the mean, as a fraction of it."""
+    return float(np.max(owned) / np.mean(owned) - 1.0)
 
 
 def _op(name: str):

@@ -14,8 +14,9 @@ the whole run's particle arrays beside its slab, and each step every particle's 
 Stopping and failing:
 
 - SIGINT or SIGTERM on rank 0 ends the run after the current step, with a checkpoint, as in one process. On another
-  rank the signal reaches rank 0 with that step's state and has the same effect. (Open MPI's ``mpiexec`` turns
-  Ctrl-C into SIGTERM to every rank, and kills them a few seconds later.)
+  rank the signal reaches rank 0 with that step's state and has the same effect, once (a launcher that signals
+  every rank gives one stop, not rank 0's "second SIGINT"). (Open MPI's ``mpiexec`` turns Ctrl-C into SIGTERM to
+  every rank, and kills them a few seconds later.)
 - A failure that rank 0's checks find (NaN, zero absolute pressure, a collapsed step), or a solver failure (which
   every rank meets in the same collective call), ends every rank. The summary says why, and the last checkpoint
   and the probes are kept.
@@ -59,6 +60,7 @@ def run(case: Case, output: Path, solver_name: str, restart: Path | None, comm) 
     def gathered(case: Case, particles: ParticleSet, solver_name: str) -> GatheredStepper:
         nonlocal stepper
         stepper = GatheredStepper(_Rank(case, solver_name, comm), particles)
+        stepper.start()  # Known to the handlers below before its first command
         return stepper
 
     try:
@@ -109,8 +111,11 @@ class GatheredStepper:
         particles.ident = np.arange(len(particles))
         self.in_command = False  # Between a command's broadcast and the end of its gather
         self.diagnostics = StepDiagnostics()
-        self._forwarded: set[int] = set()  # The other ranks' signals passed on to this one
-        self._command("start", particles)
+        self.stop_requested: str | None = None  # A signal another rank received: the loop stops after the step
+
+    def start(self) -> None:
+        """Every rank builds its slab's stepper from the whole run's particles."""
+        self._command("start", self.particles)
 
     @property
     def local(self) -> DecomposedTimeStepper:
@@ -167,7 +172,7 @@ class GatheredStepper:
         pieces = self._command("operators")
         if pieces[0] is not None:  # After the first step
             arrays |= self._whole_operators(pieces)
-        return arrays, self.local.state()[1]
+        return arrays, self.local.plain_state()
 
     def _whole_operators(self, pieces: list[dict]) -> dict:
         """The ranks' owned rows of the viscous operators joined into the whole run's, rows and neighbours numbered
@@ -216,8 +221,8 @@ class GatheredStepper:
         self._take(pieces)
 
     def _take(self, pieces: list[dict]) -> None:
-        """Every rank's owned state into the whole run's particles and diagnostics; another rank's signal passed on
-        to this one (the time loop's handler then stops after this step)."""
+        """Every rank's owned state into the whole run's particles and diagnostics; another rank's signal kept as
+        :attr:`stop_requested` (the time loop stops after this step, as for its own)."""
         p, d = self.particles, self.local.diagnostics
         arrays = {name: np.zeros(len(p), getattr(d, name).dtype) for name in DIAGNOSTIC_ARRAYS}
         self.pieces = [np.searchsorted(p.ident, piece["ident"]) for piece in pieces]  # Each rank's rows
@@ -235,9 +240,10 @@ class GatheredStepper:
             unfitted_fraction=d.unfitted_fraction,
             pocket_period=d.pocket_period,
         )
-        for number in sorted({piece["signal"] for piece in pieces} - {0} - self._forwarded):
-            self._forwarded.add(number)
-            signal.raise_signal(number)
+        received = [(rank, piece["signal"]) for rank, piece in enumerate(pieces) if piece["signal"]]
+        if received and self.stop_requested is None:
+            rank, number = received[0]
+            self.stop_requested = f"{signal.Signals(number).name} on rank {rank}"
 
 
 class _Rank:
@@ -248,7 +254,7 @@ class _Rank:
         self.stepper: DecomposedTimeStepper | None = None
         self.signal = 0  # The last SIGINT or SIGTERM this rank received (rank 0's own go to the time loop)
         self.wait_time = 0.0  # Seconds waiting for the slowest rank after a command
-        self.gather_time = 0.0  # Seconds sending the state to rank 0
+        self.gather_time = 0.0  # Seconds sending the particles' state to rank 0 (not figures or operators)
 
     def carry_out(self, name: str, argument) -> list[dict] | None:
         """Command ``name`` on this rank's stepper, then every rank's report gathered on rank 0 (None elsewhere)."""
@@ -265,8 +271,11 @@ class _Rank:
         started = time.perf_counter()
         self.comm.Barrier()
         waited = time.perf_counter()
-        report = {"figures": self.figures, "operators": self.stepper.owned_operators}.get(name, self.state)
-        pieces = self.comm.gather(report(), root=ROOT)
+        if name == "figures":
+            return self.comm.gather(self.figures(), root=ROOT)
+        if name == "operators":
+            return self.comm.gather(self.stepper.owned_operators(), root=ROOT)
+        pieces = self.comm.gather(self.state(), root=ROOT)
         self.wait_time += waited - started
         self.gather_time += time.perf_counter() - waited
         return pieces

@@ -117,9 +117,10 @@ class Simulation:
                         observer.observe(self)
                     if self.time >= case.end_time * (1 - 1e-12):
                         break
-                    if stop.requested:
+                    requested = stop.requested or getattr(self.stepper, "stop_requested", None)  # pycpm.ranks
+                    if requested:
                         status = "interrupted"
-                        reason = f"stopped by {stop.requested} after the step to t = {self.time:.6g} s"
+                        reason = f"stopped by {requested} after the step to t = {self.time:.6g} s"
                         break
                     dt = self._time_step(min([case.end_time] + [o.next_time() for o in observers]))
                     self._step(dt, initial_step, on_step)

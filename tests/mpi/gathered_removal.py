@@ -18,6 +18,15 @@ from pycpm.stepping import stepper_for
 
 case = load_case("dam-break", ["particle_spacing=0.0025"]).case
 comm = mpi_world()
+_hook = sys.excepthook
+
+
+def _abort(*error):  # A rank that fails ends every rank instead of leaving them waiting
+    _hook(*error)
+    comm.Abort(1)
+
+
+sys.excepthook = _abort
 if comm.rank != ROOT:
     follow(case, "petsc-mumps", comm)
     sys.exit(0)
@@ -27,6 +36,7 @@ if comm.size == 1:
     stepper = stepper_for(case, particles, "petsc-mumps")
 else:
     stepper = GatheredStepper(_Rank(case, "petsc-mumps", comm), particles)
+    stepper.start()
 errors = []
 for step in range(12):
     if step == 6:

@@ -1,6 +1,7 @@
 """Particle snapshots as VTK unstructured grids (.vtu, or .pvtu of pieces) with a .pvd index for ParaView."""
 
 import os
+import shutil
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -26,6 +27,7 @@ class SnapshotWriter:
         """The snapshot of ``particles`` at ``time``; with ``pieces`` (rows of ``particles``, one array per MPI
         process) a parallel file of one piece each, which ParaView reads as one data set."""
         name = f"particles_{len(self.written):06d}"
+        self._clear_other_kind(name, parallel=pieces is not None)
         if pieces is None:
             final = self._piece(self.directory / name, particles, slice(None))
         else:
@@ -37,6 +39,14 @@ class SnapshotWriter:
         self.written.append((final.name, time))
         self._write_index()
         return final
+
+    def _clear_other_kind(self, name: str, parallel: bool) -> None:
+        """Remove snapshot ``name`` of the other kind (a restart on another process count rewriting it)."""
+        if parallel:
+            (self.directory / f"{name}.vtu").unlink(missing_ok=True)
+        else:
+            (self.directory / f"{name}.pvtu").unlink(missing_ok=True)
+            shutil.rmtree(self.directory / name, ignore_errors=True)
 
     def _piece(self, path: Path, particles: ParticleSet, rows) -> Path:
         temporary = path.with_name(f".{path.name}.tmp")

@@ -375,10 +375,12 @@ class TimeStepper:
             boundary.WALL_GAP * self.model.spacing,
         )
 
-    def _finish(self, prediction: Prediction, around: Surroundings, gauge: np.ndarray, unknowns: np.ndarray) -> None:
+    def _finish(
+        self, prediction: Prediction, around: Surroundings, gauge: np.ndarray, particle_of_row: np.ndarray
+    ) -> None:
         """The particles' new pressure and density (air: its state on the adiabat, its rho* of Eq. 10 setting only
-        its mass), the viscous operators for the next step and the step's diagnostics; ``unknowns``: the particle
-        of each PPE unknown."""
+        its mass), the viscous operators for the next step and the step's diagnostics; ``particle_of_row``: the
+        particle of each PPE unknown."""
         p, phases = self.particles, around.phases
         fluid = prediction.fluid
         p.pressure = gauge + self.model.atmospheric_pressure
@@ -397,7 +399,7 @@ class TimeStepper:
                     np.sum(water),
                     np.sum(interior & (around.coefficients.fit_order < 2)),
                     np.sum(fluid & counted),
-                    np.sum(counted[unknowns]),
+                    np.sum(counted[particle_of_row]),
                 ],
                 dtype=float,
             )
