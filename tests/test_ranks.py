@@ -54,13 +54,17 @@ def _assert_probes_match(one: Path, many: Path, tolerance: float, rows: int | No
     assert np.all(np.abs(found - expected) <= tolerance * scale), np.abs(found - expected).max(axis=0) / scale
 
 
+def _completed(out: Path, ranks: int, end_time: float) -> Path:
+    """The dam break over ``ranks`` processes to ``end_time`` into ``out``, which it returns."""
+    run = _run(out, ranks, "dam-break", "--set", f"end_time={end_time}")
+    assert run.returncode == 0, run.stderr[-3000:]
+    return out
+
+
 @pytest.fixture(scope="module")
 def serial(tmp_path_factory) -> Path:
     """The dam break in one process to t = 0.05 s (40 steps)."""
-    out = tmp_path_factory.mktemp("serial") / "run"
-    run = _run(out, 1, "dam-break", "--set", "end_time=0.05")
-    assert run.returncode == 0, run.stderr[-3000:]
-    return out
+    return _completed(tmp_path_factory.mktemp("serial") / "run", 1, 0.05)
 
 
 @needs_petsc
@@ -94,28 +98,21 @@ def test_the_dam_break_over_processes_writes_the_one_process_probes(tmp_path, se
 
 
 @needs_petsc
-def test_the_hydrostatic_tank_over_two_processes_is_exact_as_in_one(tmp_path):
-    one = _run(tmp_path / "one", 1, "hydrostatic", "--set", "end_time=0.05")
-    many = _run(tmp_path / "many", 2, "hydrostatic", "--set", "end_time=0.05")
+@pytest.mark.parametrize(
+    "case, end_time, tolerance",
+    [("hydrostatic", 0.05, 1e-12), ("dam-break-3d", 0.01, 1e-8)],  # The resting tank exact, as in one process
+)
+def test_a_case_over_two_processes_writes_the_one_process_probes(tmp_path, case, end_time, tolerance):
+    one = _run(tmp_path / "one", 1, case, "--set", f"end_time={end_time}")
+    many = _run(tmp_path / "many", 2, case, "--set", f"end_time={end_time}")
     assert one.returncode == 0 and many.returncode == 0, many.stderr[-3000:]
-    _assert_probes_match(tmp_path / "one", tmp_path / "many", 1e-12)
-
-
-@needs_petsc
-def test_the_3d_dam_break_over_two_processes(tmp_path):
-    one = _run(tmp_path / "one", 1, "dam-break-3d", "--set", "end_time=0.01")
-    many = _run(tmp_path / "many", 2, "dam-break-3d", "--set", "end_time=0.01")
-    assert one.returncode == 0 and many.returncode == 0, many.stderr[-3000:]
-    _assert_probes_match(tmp_path / "one", tmp_path / "many", 1e-8)
+    _assert_probes_match(tmp_path / "one", tmp_path / "many", tolerance)
 
 
 @pytest.fixture(scope="module")
 def two_processes_to_003(tmp_path_factory) -> Path:
     """The dam break over 2 processes to t = 0.03 s, with its checkpoint there."""
-    out = tmp_path_factory.mktemp("two") / "run"
-    run = _run(out, 2, "dam-break", "--set", "end_time=0.03")
-    assert run.returncode == 0, run.stderr[-3000:]
-    return out
+    return _completed(tmp_path_factory.mktemp("two") / "run", 2, 0.03)
 
 
 @needs_petsc

@@ -38,10 +38,9 @@ from pycpm.decomposition import DecomposedTimeStepper, NotDecomposable
 from pycpm.linalg import SolverError
 from pycpm.motion import MovingWalls
 from pycpm.neighbours import NeighbourList
-from pycpm.particles import Kind, ParticleSet
-from pycpm.physics import integration
-from pycpm.physics.step import DIAGNOSTIC_ARRAYS, StepDiagnostics
-from pycpm.simulation import RunSummary, Simulation
+from pycpm.particles import ParticleSet
+from pycpm.physics.step import DIAGNOSTIC_ARRAYS, StepDiagnostics, TimeStepper
+from pycpm.simulation import RunSummary, SignalScope, Simulation
 from pycpm.stepping import model_of
 
 ROOT = 0
@@ -147,15 +146,9 @@ class GatheredStepper:
     def time(self) -> float:
         return self.local.time
 
-    def time_step_bounds(self) -> dict[str, float]:
-        """integration.time_step_bounds of the whole run's velocities, as one process takes them."""
-        p = self.particles
-        return integration.time_step_bounds(
-            self.model, p.velocity, p.kind == Kind.FLUID, self.diagnostics.pocket_period
-        )
-
-    def stable_time_step(self) -> float:
-        return min(self.time_step_bounds().values())
+    # The bounds of the whole run's velocities, as one process takes them (from particles, model, diagnostics)
+    time_step_bounds = TimeStepper.time_step_bounds
+    stable_time_step = TimeStepper.stable_time_step
 
     def step(self, dt: float) -> None:
         self._command("step", dt)
@@ -319,22 +312,12 @@ class _Rank:
         }
 
 
-class _PassedSignals:
+class _PassedSignals(SignalScope):
     """On a rank other than 0, while active: SIGINT and SIGTERM are kept for rank 0 (sent with the next state)."""
 
     def __init__(self, rank: _Rank):
+        super().__init__()
         self._rank = rank
-        self._previous = {}
 
     def _handle(self, number, frame):
         self._rank.signal = number
-
-    def __enter__(self):
-        for number in (signal.SIGINT, signal.SIGTERM):
-            self._previous[number] = signal.signal(number, self._handle)
-        return self
-
-    def __exit__(self, *exc):
-        for number, handler in self._previous.items():
-            signal.signal(number, handler)
-        return False

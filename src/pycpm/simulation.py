@@ -377,18 +377,15 @@ def _read_checkpoint(directory: Path, case: Case) -> checkpoint.Checkpoint:
     return saved
 
 
-class _StopRequests:
-    """While active, SIGINT and SIGTERM ask the loop to stop after the current step; a second SIGINT stops at once."""
+class SignalScope:
+    """While active (in the main thread), SIGINT and SIGTERM go to :meth:`_handle`; the previous handlers come back
+    after."""
 
     def __init__(self):
-        self.requested: str | None = None
         self._previous = {}
 
     def _handle(self, number, frame):
-        if self.requested is not None and number == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.requested = signal.Signals(number).name
-        print(f"pycpm: {self.requested}: stopping after this step (SIGINT again to stop at once)", file=sys.stderr)
+        raise NotImplementedError
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
@@ -400,3 +397,17 @@ class _StopRequests:
         for number, handler in self._previous.items():
             signal.signal(number, handler)
         return False
+
+
+class _StopRequests(SignalScope):
+    """While active, SIGINT and SIGTERM ask the loop to stop after the current step; a second SIGINT stops at once."""
+
+    def __init__(self):
+        super().__init__()
+        self.requested: str | None = None
+
+    def _handle(self, number, frame):
+        if self.requested is not None and number == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = signal.Signals(number).name
+        print(f"pycpm: {self.requested}: stopping after this step (SIGINT again to stop at once)", file=sys.stderr)

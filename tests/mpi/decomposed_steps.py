@@ -9,6 +9,7 @@ per rank the owned and held counts and the repartitions.
 import sys
 
 import numpy as np
+from abort_on_error import abort_on_error
 
 from pycpm.case import load_case
 from pycpm.decomposition import DecomposedTimeStepper, mpi_world
@@ -20,15 +21,7 @@ name, steps, out, overrides = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.ar
 case = load_case(name, overrides).case
 particles = build_particles(case)
 comm = mpi_world()
-_hook = sys.excepthook
-
-
-def _abort(*error):  # A rank that fails ends every rank instead of leaving them waiting
-    _hook(*error)
-    comm.Abort(1)
-
-
-sys.excepthook = _abort
+abort_on_error(comm)
 if comm.size == 1:
     particles.ident = np.arange(len(particles))  # Numbered as the decomposed stepper numbers them; moves with rows
     stepper = stepper_for(case, particles, "petsc-mumps")

@@ -8,6 +8,7 @@ every particle's number, position, velocity and pressure, and the step diagnosti
 import sys
 
 import numpy as np
+from abort_on_error import abort_on_error
 
 from pycpm.case import load_case
 from pycpm.decomposition import mpi_world
@@ -18,15 +19,7 @@ from pycpm.stepping import stepper_for
 
 case = load_case("dam-break", ["particle_spacing=0.0025"]).case
 comm = mpi_world()
-_hook = sys.excepthook
-
-
-def _abort(*error):  # A rank that fails ends every rank instead of leaving them waiting
-    _hook(*error)
-    comm.Abort(1)
-
-
-sys.excepthook = _abort
+abort_on_error(comm)
 if comm.rank != ROOT:
     follow(case, "petsc-mumps", comm)
     sys.exit(0)
