@@ -104,33 +104,3 @@ def test_rows_over_ranks_solve_the_one_process_system(system, ranks, tmp_path):
         assert residual < (1e-10 if name == "petsc-mumps" else 1e-4), name
         np.testing.assert_allclose(x, reference, atol=(1e-10 if name == "petsc-mumps" else 1e-4) * scale, err_msg=name)
         assert result[f"{name}_iterations"].tolist()[0] >= 1
-
-
-def test_a_run_under_an_mpi_launcher_is_refused_before_it_writes(tmp_path):
-    # Until runs are decomposed, N processes would each run the whole case into one folder.
-    env = dict(os.environ, OMPI_COMM_WORLD_SIZE="2")
-    run = subprocess.run(
-        [sys.executable, "-m", "pycpm.cli", "run", "hydrostatic", "--out", str(tmp_path / "run")],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert run.returncode == 2
-    assert "started as 2 MPI processes" in run.stderr and "Traceback" not in run.stderr
-    assert not (tmp_path / "run").exists()
-
-
-@needs_petsc
-def test_mpiexec_of_a_run_says_why_it_stops(tmp_path):
-    command, env = mpiexec_command(2)
-    run = subprocess.run(
-        [*command, sys.executable, "-m", "pycpm.cli", "run", "hydrostatic", "--out", str(tmp_path / "run")],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert run.returncode != 0
-    assert run.stderr.count("started as 2 MPI processes") == 2
-    assert not (tmp_path / "run").exists()

@@ -215,6 +215,17 @@ def test_more_processes_than_work_is_refused_before_the_run(tmp_path):
     assert not (tmp_path / "run" / "probes.csv").exists()
 
 
+@needs_petsc
+def test_a_launcher_that_mpi_does_not_see_is_refused_before_the_run(tmp_path):
+    # The launcher's environment says 2 processes, MPI's world has 1 (mpi4py built against another MPI)
+    env = dict(os.environ, OMPI_COMM_WORLD_SIZE="2", OMPI_COMM_WORLD_RANK="0")
+    command = [*PYCPM, "run", "hydrostatic", "--out", str(tmp_path / "run")]
+    run = subprocess.run(command, env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert "the launcher started 2 processes but MPI sees 1" in run.stderr
+    assert not (tmp_path / "run").exists()
+
+
 def test_a_run_with_air_is_refused_before_any_message():
     case = load_case("u-tube-air").case
     particles = build_particles(case)
