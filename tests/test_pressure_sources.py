@@ -59,6 +59,23 @@ def test_velocity_source_relaxes_only_the_left_over_divergence(lattice):
     np.testing.assert_array_equal(mixed[~whole], relaxed[~whole])
 
 
+def test_error_compensation_weights_each_error_by_the_others_size():
+    """Khayyer & Gotoh's (2011) term: zero at rest and where the density is unmeasured; compressed water that is
+    still being compressed gets a more negative source (a higher pressure) from both of its parts."""
+    dt, rho0 = 1e-4, 1000.0
+    divergence = np.array([0.0, -2.0, -2.0, 3.0, -2.0])
+    density = np.array([1001.0, 1000.0, 1002.0, 1002.0, 1002.0])
+    reference = np.full(5, rho0)
+    error = (reference - density) / reference / dt**2
+    error[4] = 0.0  # Unmeasured (near the surface): masked by ``sources``
+    term = pressure_system.error_compensation(divergence, density, reference, error, dt)
+    relative = np.abs(density - rho0) / rho0
+    assert term[0] == 0.0 and term[1] == 0.0 and term[4] == 0.0  # At rest, no density error, unmeasured
+    assert term[2] == pytest.approx(relative[2] * -2.0 / dt + 2.0 * dt * error[2], rel=1e-12)
+    assert term[2] < 0.0 and relative[2] * -2.0 / dt < 0.0 and 2.0 * dt * error[2] < 0.0
+    assert term[3] == pytest.approx(relative[3] * 3.0 / dt + 3.0 * dt * error[3], rel=1e-12)
+
+
 def test_relaxed_divergence_decays_as_exp_minus_t_over_tau_whatever_the_step():
     tau, dt = 1e-3, 3e-4
     left = {n: (1 - pressure_system.relaxed_fraction(dt / n, tau)) ** n for n in (1, 2, 7)}

@@ -20,7 +20,7 @@ def perturbed_lattice(seed=0, n=30):
     return lattice, lattice + noise * inner[:, None], inner
 
 
-def shift(positions, inner, speed, near_surface=None):
+def shift(positions, inner, speed, near_surface=None, along_surface=False):
     neighbours = find_neighbours(positions, RADIUS)
     return shifting(
         positions,
@@ -28,6 +28,7 @@ def shift(positions, inner, speed, near_surface=None):
         np.zeros(len(positions), bool) if near_surface is None else near_surface,
         (neighbours.offsets, neighbours.indices),
         ShiftScales(speed, SPACING, RADIUS, 2.0, DT),
+        along_surface,
     )
 
 
@@ -70,6 +71,32 @@ def test_no_shift_on_or_next_to_the_free_surface():
     moved = shift(positions, inner, 1.0, near_surface)
     assert np.all(moved[near_surface] == 0.0)
     assert np.abs(moved[inner & ~near_surface]).max() > 1e-3 * SPACING
+
+
+def test_along_the_surface_the_shift_keeps_only_its_part_across_the_normal():
+    """With ``along_surface`` the band's shift is the bulk's -D grad C less its part along n, n from the centroid of
+    the particle's neighbours: nothing pushes the band out of the water, its disorder along the surface is shifted."""
+    _, positions, inner = perturbed_lattice(seed=3)
+    water = positions[:, 1] < 22.5 * SPACING  # The free surface above row 22
+    positions, inner = positions[water], inner[water]
+    near_surface = positions[:, 1] > 19.5 * SPACING
+    band = near_surface & inner
+    bulk = shift(positions, inner, 1.0)
+    along = shift(positions, inner, 1.0, near_surface, along_surface=True)
+    neighbours = find_neighbours(positions, RADIUS)
+    centroid = np.zeros_like(positions)
+    for i in np.flatnonzero(band):
+        js = neighbours.indices[neighbours.offsets[i] : neighbours.offsets[i + 1]]
+        js = js[np.linalg.norm(positions[js] - positions[i], axis=1) < RADIUS]
+        centroid[i] = (positions[js] - positions[i]).sum(axis=0)
+    n = centroid[band] / np.linalg.norm(centroid[band], axis=1)[:, None]
+    top = positions[band, 1] > 20.5 * SPACING  # Supports cut by the surface: n points into the water
+    assert top.sum() > 10 and np.all(n[top, 1] < -0.9)
+    expected = bulk[band] - np.einsum("ij,ij->i", bulk[band], n)[:, None] * n
+    np.testing.assert_allclose(along[band], expected, rtol=0, atol=1e-9 * np.abs(bulk[band]).max())
+    assert np.abs(np.einsum("ij,ij->i", along[band], n)).max() < 1e-9 * np.abs(bulk[band]).max()
+    assert np.abs(along[band]).max() > 0.1 * np.abs(bulk[band]).max()
+    np.testing.assert_array_equal(along[inner & ~near_surface], bulk[inner & ~near_surface])
 
 
 def wendland_concentration(points, particles):

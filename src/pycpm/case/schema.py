@@ -176,6 +176,11 @@ class Numerics(_Strict):
     density_relaxation: float = Field(
         0.05, ge=0.0, le=1.0, description="Weight alpha of the density-error term (split and mixed sources)"
     )
+    error_compensation: bool = Field(
+        False,
+        description="Add the error-compensating source of Khayyer & Gotoh (2011) to the pressure's: the density "
+        "error weighted by |div(v*)| dt and the divergence weighted by the relative density error",
+    )
     divergence_relaxation: Annotated[float, Field(ge=0.0)] | Literal["auto"] = Field(
         "auto",
         description="Time tau [s] over which the pressure removes the divergence a step leaves: the source "
@@ -196,6 +201,11 @@ class Numerics(_Strict):
         2.0,
         ge=0.0,
         description="Particle shifting coefficient A of D = A h |v| dt (Lind et al. 2012); 0 switches it off",
+    )
+    surface_shifting: bool = Field(
+        False,
+        description="Shift the particles on and next to the free surface too, along the surface only: the part of "
+        "-D grad C along the normal (from the centroid of the particle's neighbours) removed (Lind et al. 2012)",
     )
     surface_viscosity: float = Field(
         0.1,

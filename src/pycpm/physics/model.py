@@ -24,11 +24,13 @@ class Numerics:
     time_integration: str  # "euler" or "verlet"
     pressure_source: str  # "split", "mixed" or "density"
     density_relaxation: float  # alpha of the density-error term
+    error_compensation: bool  # Khayyer & Gotoh's (2011) error-compensating source added to the pressure's
     divergence_relaxation: float | None  # tau [s] over which the left-over divergence is removed; None: one step
     clamp_negative_pressure: bool
     collision_distance: float  # In units of L0; 0: off
     collision_restitution: float
     shifting: float  # A of D = A h U dt; 0: off
+    surface_shifting: bool  # Shift the free-surface band along the surface too
     surface_viscosity: float  # beta of the band viscosity nu = beta L0 sqrt(|g| L0); 0: off
     surface_blend: float | None  # Void-ball clearance from which surface rows are blended; None: off
     reorder_interval: int  # Steps between reorderings of the particles by cell

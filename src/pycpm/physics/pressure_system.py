@@ -375,6 +375,7 @@ def sources(
     unmeasured: np.ndarray,
     kind: np.ndarray,
     dt: float,
+    flow_divergence: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Right-hand sides of div(grad p / rho) = source: the pressure's and the position potential's (or None).
 
@@ -389,10 +390,21 @@ def sources(
     if form == "density":
         return density_error, None
     density_error[unmeasured | (kind != Kind.FLUID)] = 0.0
+    if numerics.error_compensation:
+        velocity = velocity + error_compensation(flow_divergence, density, reference, density_error, dt)
     alpha = numerics.density_relaxation
     if form == "mixed":
         return velocity + alpha * density_error, None
     return velocity, alpha * density_error
+
+
+def error_compensation(flow_divergence, density, reference, density_error, dt: float) -> np.ndarray:
+    """The error-compensating source of Khayyer & Gotoh (2011, Appl. Ocean Res. 33:9), in the velocity form:
+    |rho* - rho0| / rho0 div(v*) / dt + |div(v*)| dt (rho0 - rho*) / (rho0 dt^2), each error weighted by the
+    other's size, so that it vanishes at rest and grows where water is compressed fast; ``density_error`` is
+    (rho0 - rho*) / (rho0 dt^2) with the unmeasured particles at zero."""
+    relative = np.where(density_error != 0.0, np.abs(reference - density) / reference, 0.0)
+    return relative * flow_divergence / dt + np.abs(flow_divergence) * dt * density_error
 
 
 def compressible_rows(
@@ -515,7 +527,9 @@ def build(model: Model, particles: ParticleSet, prediction, around, flow: np.nda
     liquid = sound_speed_liquid(model, p, phases.air)
     velocity = velocity_source(numerics, around.coefficients, neighbours, flow, flow_divergence, dt, liquid)
     unmeasured = around.near_surface | phases.interface
-    source, density_source = sources(numerics, velocity, around.density, phases.pair_density, unmeasured, p.kind, dt)
+    source, density_source = sources(
+        numerics, velocity, around.density, phases.pair_density, unmeasured, p.kind, dt, flow_divergence
+    )
     compressibility = compressible_rows(model, p, phases.air, liquid, around.held, flow_divergence, source, dt)
     role, known = roles(p.kind, around.surface, around.wet, around.coefficients.fit_order, around.held)
     head = dummy_heads(positions, p.kind, p.nearest_wall, phases.pair_density, prediction.gravity)

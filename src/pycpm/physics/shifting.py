@@ -1,5 +1,5 @@
 """Particle shifting of Lind et al. (2012, J. Comput. Phys. 231:1499): dr = -D grad C, a capped explicit
-diffusion of the particle concentration, off the free-surface band."""
+diffusion of the particle concentration, off the free-surface band or, there, along the surface only."""
 
 import math
 from typing import NamedTuple
@@ -25,7 +25,7 @@ SHIFTING_DIFFUSION = 0.25
 
 
 @numba.njit(cache=True, parallel=True)
-def shifting(positions, is_fluid, near_surface, pairs, scales):
+def shifting(positions, is_fluid, near_surface, pairs, scales, along_surface):
     """Particle shifting of Lind et al. (2012, J. Comput. Phys. 231:1499), with D = A h U dt (Skillen et al. 2013).
 
     ``pairs`` = (offsets, indices) of the neighbour list; ``scales`` a :class:`ShiftScales`.
@@ -42,7 +42,10 @@ def shifting(positions, is_fluid, near_surface, pairs, scales):
     is shifted into a wall. Water and air particles count alike, so a water-air interface
     is shifted as the bulk is. Particles on and next to the free surface (``near_surface``)
     are not shifted: Lind's free-surface correction keeps the part of grad C tangential to
-    the surface, and with the normal n = grad C / |grad C| that part is zero.
+    the surface, and with the normal n = grad C / |grad C| that part is zero. With
+    ``along_surface`` they are, by that correction with n = -c / |c| instead, c = sum_j (r_j - r_i)
+    over the support (walls included): dr_i = -D (I - n n) grad C_i, no shift out of the water
+    and the disorder along the surface shifted; a particle with c = 0 is not shifted.
     """
     offsets, indices = pairs
     speed, spacing, radius, coefficient, dt = scales
@@ -55,11 +58,13 @@ def shifting(positions, is_fluid, near_surface, pairs, scales):
     pair_factor = 5.0 * norm * spacing**dim / (h * h)
     limit = radius * radius
     for i in numba.prange(n):
-        if not is_fluid[i] or near_surface[i]:
+        if not is_fluid[i] or (near_surface[i] and not along_surface):
             continue
         x, y = positions[i, 0], positions[i, 1]
         z = positions[i, 2] if dim == 3 else 0.0
         g0 = g1 = g2 = 0.0  # grad C_i / pair_factor, in scalars (no array per particle)
+        band = near_surface[i]  # Shifted along the surface only
+        c0 = c1 = c2 = 0.0  # Sum of r_j - r_i over the support: towards the particles, against the surface normal
         for p in range(offsets[i], offsets[i + 1]):
             j = indices[p]
             d0 = x - positions[j, 0]
@@ -73,6 +78,18 @@ def shifting(positions, is_fluid, near_surface, pairs, scales):
             g0 -= f * d0
             g1 -= f * d1
             g2 -= f * d2
+            if band:
+                c0 -= d0
+                c1 -= d1
+                c2 -= d2
+        if band:  # Keep the part of grad C across n = -c / |c| only
+            c = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            if c == 0.0:
+                continue
+            normal_part = (g0 * c0 + g1 * c1 + g2 * c2) / (c * c)
+            g0 -= normal_part * c0
+            g1 -= normal_part * c1
+            g2 -= normal_part * c2
         # dr_i = -D grad C_i, capped so that no particle moves more than a fifth of a spacing in one step.
         scale = -min(coefficient * h * speed * dt, SHIFTING_DIFFUSION * h * h) * pair_factor
         length = abs(scale) * math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)

@@ -361,7 +361,7 @@ class TimeStepper:
             speed = self._largest_fluid_speed(p.velocity, fluid)
             scales = ShiftScales(speed, self.model.spacing, self.radius, numerics.shifting, dt)
             pairs = (neighbours.offsets, neighbours.indices)
-            p.position += shifting(p.position, fluid, around.near_surface, pairs, scales)
+            p.position += shifting(p.position, fluid, around.near_surface, pairs, scales, numerics.surface_shifting)
         boundary.keep_off_walls(
             p.position,
             p.velocity,
