@@ -134,7 +134,7 @@ def test_the_case_is_the_experiment():
     for name, height in lobovsky.SENSORS.values():
         assert probes[name].type == "pressure" and probes[name].position == [1.61, height]
         assert probes[name].window == 0.001 and 0.0 < probes[name].diameter <= 2 * height
-    assert round(lobovsky.COLUMN_HEIGHT / case.particle_spacing) == 40  # full: H/40
+    assert round(lobovsky.COLUMN_HEIGHT / case.particle_spacing) == 80  # full: H/80
     coarse = load_case("lobovsky-dam-break", lobovsky.RESOLUTIONS["coarse"]).case
     assert round(lobovsky.COLUMN_HEIGHT / coarse.particle_spacing) == 30
 

@@ -52,7 +52,7 @@ COLUMN_HEIGHT = 0.300  # H [m]
 GRAVITY = 9.81
 #: Sensors 1-4 on the far wall: their probe names in the case and heights [m].
 SENSORS = {1: ("sensor_1", 0.003), 2: ("sensor_2", 0.015), 3: ("sensor_3", 0.030), 4: ("sensor_4", 0.080)}
-#: full: H/40 (the case's L0 = 0.0075 m) to the case's end, t* = 7.15; coarse: H/30 to t* = 5.00 (0.875 s,
+#: full: H/80 (the case's L0 = 0.00375 m) to the case's end, t* = 7.15; coarse: H/30 to t* = 5.00 (0.875 s,
 #: the end of the mean's window), short enough for the default suite (its timings: docs/cases.md).
 RESOLUTIONS = {"coarse": ["particle_spacing=0.01", "end_time=0.875"], "full": []}
 #: The first impact and the run-up that follows, before the reflected wave returns (t* ~ 5.8).
