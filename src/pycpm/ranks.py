@@ -99,6 +99,11 @@ def follow(case: Case, solver_name: str, comm) -> None:
                 comm.Abort(1)
 
 
+def _of_local(name: str, doc: str | None = None) -> property:
+    """A read-only attribute of :class:`GatheredStepper` that is its rank-0 slab stepper's ``name``."""
+    return property(lambda self: getattr(self.local, name), doc=doc or f"Rank 0's slab stepper's ``{name}``.")
+
+
 class GatheredStepper:
     """On rank 0, the stepper of a :class:`~pycpm.simulation.Simulation` run over the processes of ``rank.comm``:
     what :class:`~pycpm.physics.step.TimeStepper` offers the time loop, on ``particles`` (the whole run's, kept up to
@@ -121,30 +126,12 @@ class GatheredStepper:
         """Rank 0's own slab's stepper."""
         return self._rank.stepper
 
-    @property
-    def model(self):
-        return self.local.model
-
-    @property
-    def walls(self):
-        return self.local.walls
-
-    @property
-    def solver(self):
-        return self.local.solver
-
-    @property
-    def times(self):
-        """Rank 0's seconds in the solve and in the rest (every rank's: :meth:`per_process`)."""
-        return self.local.times
-
-    @property
-    def steps(self) -> int:
-        return self.local.steps
-
-    @property
-    def time(self) -> float:
-        return self.local.time
+    model = _of_local("model")
+    walls = _of_local("walls")
+    solver = _of_local("solver")
+    times = _of_local("times", "Rank 0's seconds in the solve and in the rest (every rank's: :meth:`per_process`).")
+    steps = _of_local("steps")
+    time = _of_local("time")
 
     # The bounds of the whole run's velocities, as one process takes them (from particles, model, diagnostics)
     time_step_bounds = TimeStepper.time_step_bounds
