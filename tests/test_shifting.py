@@ -84,17 +84,24 @@ def test_along_the_surface_the_shift_keeps_only_its_part_across_the_normal():
     bulk = shift(positions, inner, 1.0)
     along = shift(positions, inner, 1.0, near_surface, along_surface=True)
     neighbours = find_neighbours(positions, RADIUS)
-    centroid = np.zeros_like(positions)
+    centroid, fluid_side = np.zeros_like(positions), np.zeros_like(positions)
     for i in np.flatnonzero(band):
         js = neighbours.indices[neighbours.offsets[i] : neighbours.offsets[i + 1]]
         js = js[np.linalg.norm(positions[js] - positions[i], axis=1) < RADIUS]
         centroid[i] = (positions[js] - positions[i]).sum(axis=0)
+        fluid_side[i] = (positions[js[inner[js]]] - positions[i]).sum(axis=0)
     n = centroid[band] / np.linalg.norm(centroid[band], axis=1)[:, None]
     top = positions[band, 1] > 20.5 * SPACING  # Supports cut by the surface: n points into the water
     assert top.sum() > 10 and np.all(n[top, 1] < -0.9)
     expected = bulk[band] - np.einsum("ij,ij->i", bulk[band], n)[:, None] * n
+    # Beside the lattice's solid edges nothing of it may lead away from the fluid neighbours' side f
+    f = fluid_side[band]
+    outward = np.minimum(np.einsum("ij,ij->i", expected, f), 0.0)
+    expected -= (outward / np.einsum("ij,ij->i", f, f))[:, None] * f
     np.testing.assert_allclose(along[band], expected, rtol=0, atol=1e-9 * np.abs(bulk[band]).max())
-    assert np.abs(np.einsum("ij,ij->i", along[band], n)).max() < 1e-9 * np.abs(bulk[band]).max()
+    alone = np.all(centroid[band] == fluid_side[band], axis=1)  # No solid in the support: exactly across n
+    assert alone.sum() > 40
+    assert np.abs(np.einsum("ij,ij->i", along[band][alone], n[alone])).max() < 1e-9 * np.abs(bulk[band]).max()
     assert np.abs(along[band]).max() > 0.1 * np.abs(bulk[band]).max()
     np.testing.assert_array_equal(along[inner & ~near_surface], bulk[inner & ~near_surface])
 
@@ -125,3 +132,30 @@ def test_shift_is_minus_d_times_the_concentration_gradient():
     expected = -2.0 * H * speed * DT * gradient
     assert np.abs(expected).max() > 1e-4 * SPACING  # The lattice's noise gives a shift to measure
     np.testing.assert_allclose(moved[probe], expected, rtol=0, atol=1e-6 * np.abs(expected).max())
+
+
+def test_at_a_contact_line_the_surface_shift_does_not_lead_out_of_the_water():
+    """A band particle at a wall that reaches above the water: the wall tilts n = -c / |c|, and the part of
+    -D grad C across that n alone lifted the particle up the wall, out of the water. The shift keeps
+    instead no part away from its fluid neighbours' side f = sum over fluid j of (r_j - r_i)."""
+    fx, fy = np.meshgrid(np.arange(20) + 0.5, np.arange(16) + 0.5, indexing="ij")
+    water = np.stack([fx.ravel(), fy.ravel()], 1) * SPACING  # Fluid in the corner of a wall and a floor
+    water += np.random.default_rng(1).normal(0.0, 0.01 * SPACING, water.shape)
+    side = [(x, y) for x in (0, -1, -2) for y in range(-2, 26)]  # The wall stands 10 L0 above the water
+    floor = [(x, y) for y in (0, -1, -2) for x in range(1, 24)]
+    positions = np.vstack([water, np.array(side + floor, float) * SPACING])
+    fluid = np.arange(len(positions)) < len(water)
+    contact = np.flatnonzero(fluid & (positions[:, 0] < SPACING) & (positions[:, 1] > 15 * SPACING))[0]
+    positions[contact] += [0.2 * SPACING, 0.2 * SPACING]  # Off the wall and a little above its row
+    near_surface = fluid & (positions[:, 1] > 13 * SPACING)
+    along = shift(positions, fluid, 1.0, near_surface, along_surface=True)[contact]
+    bulk = shift(positions, fluid, 1.0)[contact]
+    offsets = positions - positions[contact]
+    support = np.linalg.norm(offsets, axis=1) < RADIUS
+    c, f = offsets[support].sum(axis=0), offsets[support & fluid].sum(axis=0)
+    n = c / np.linalg.norm(c)
+    across = bulk - (bulk @ n) * n  # Across the tilted normal only: up the wall and away from the water
+    assert across[1] > 0.0 and across @ f < -0.05 * np.abs(bulk).max() * np.linalg.norm(f)
+    expected = across - (across @ f) / (f @ f) * f
+    np.testing.assert_allclose(along, expected, rtol=0, atol=1e-9 * np.abs(bulk).max())
+    assert along @ f >= -1e-12 * np.abs(bulk).max() * np.linalg.norm(f)

@@ -1,5 +1,6 @@
 """Particle shifting of Lind et al. (2012, J. Comput. Phys. 231:1499): dr = -D grad C, a capped explicit
-diffusion of the particle concentration, off the free-surface band or, there, along the surface only."""
+diffusion of the particle concentration, off the free-surface band or, there, along the surface only and
+never out of the water."""
 
 import math
 from typing import NamedTuple
@@ -45,7 +46,10 @@ def shifting(positions, is_fluid, near_surface, pairs, scales, along_surface):
     the surface, and with the normal n = grad C / |grad C| that part is zero. With
     ``along_surface`` they are, by that correction with n = -c / |c| instead, c = sum_j (r_j - r_i)
     over the support (walls included): dr_i = -D (I - n n) grad C_i, no shift out of the water
-    and the disorder along the surface shifted; a particle with c = 0 is not shifted.
+    and the disorder along the surface shifted; a particle with c = 0 is not shifted. Where a wall
+    stands above the water (a contact line) it tilts n, and (I - n n) grad C may then lead up the
+    wall: of dr_i the part away from the fluid neighbours' side f = sum_fluid j (r_j - r_i) is dropped
+    too, so that dr_i . f >= 0.
     """
     offsets, indices = pairs
     speed, spacing, radius, coefficient, dt = scales
@@ -65,6 +69,7 @@ def shifting(positions, is_fluid, near_surface, pairs, scales, along_surface):
         g0 = g1 = g2 = 0.0  # grad C_i / pair_factor, in scalars (no array per particle)
         band = near_surface[i]  # Shifted along the surface only
         c0 = c1 = c2 = 0.0  # Sum of r_j - r_i over the support: towards the particles, against the surface normal
+        f0 = f1 = f2 = 0.0  # The same over fluid neighbours only: towards the water
         for p in range(offsets[i], offsets[i + 1]):
             j = indices[p]
             d0 = x - positions[j, 0]
@@ -82,6 +87,10 @@ def shifting(positions, is_fluid, near_surface, pairs, scales, along_surface):
                 c0 -= d0
                 c1 -= d1
                 c2 -= d2
+                if is_fluid[j]:
+                    f0 -= d0
+                    f1 -= d1
+                    f2 -= d2
         if band:  # Keep the part of grad C across n = -c / |c| only
             c = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
             if c == 0.0:
@@ -90,6 +99,14 @@ def shifting(positions, is_fluid, near_surface, pairs, scales, along_surface):
             g0 -= normal_part * c0
             g1 -= normal_part * c1
             g2 -= normal_part * c2
+            # dr = -D grad C must not lead out of the water: where a wall tilts n (a contact line), drop the
+            # part of dr away from the fluid neighbours' side f, i.e. keep grad C . f <= 0.
+            f = f0 * f0 + f1 * f1 + f2 * f2
+            outward = g0 * f0 + g1 * f1 + g2 * f2
+            if outward > 0.0:
+                g0 -= outward * f0 / f
+                g1 -= outward * f1 / f
+                g2 -= outward * f2 / f
         # dr_i = -D grad C_i, capped so that no particle moves more than a fifth of a spacing in one step.
         scale = -min(coefficient * h * speed * dt, SHIFTING_DIFFUSION * h * h) * pair_factor
         length = abs(scale) * math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
