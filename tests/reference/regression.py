@@ -35,6 +35,7 @@ OVERRIDES = {
     "seawall": ["particle_spacing=0.02", "time_step.max=0.004", "end_time=0.3"],
     "sloshing-2d": ["particle_spacing=0.01", "end_time=0.8"],
     "sloshing-3d": ["particle_spacing=0.02", "time_step.fixed=0.002", "end_time=0.2"],
+    "sloshing-3d-prismatic": ["particle_spacing=0.02", "time_step.fixed=0.002", "end_time=0.2"],
     "sloshing-cylinder": ["particle_spacing=0.02", "end_time=0.3"],
     "sloshing-long": ["particle_spacing=0.01", "end_time=0.6"],
     "sloshing-modes-3d": ["particle_spacing=0.02", "end_time=0.2"],

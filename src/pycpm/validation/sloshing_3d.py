@@ -80,7 +80,12 @@ def turns_in_one_direction(angle: np.ndarray) -> tuple[float, int, slice]:
 
 
 def run(resolution: str, out: Path) -> Validation:
-    case = load_case("sloshing-3d", RESOLUTIONS[resolution]).case
+    return run_case("sloshing-3d", resolution, out)
+
+
+def run_case(name: str, resolution: str, out: Path) -> Validation:
+    """The checks and notes above on the built-in case ``name`` (``sloshing-3d``'s probes and excitation)."""
+    case = load_case(name, RESOLUTIONS[resolution]).case
     started = time.perf_counter()
     summary = Simulation(case, out).run(progress=False)
     probes = read_probes(out)
@@ -125,12 +130,12 @@ def run(resolution: str, out: Path) -> Validation:
         k = int(np.nanargmax(probes[name]))
         notes.append(f"{name}: peak {probes[name][k]:.0f} Pa at t = {t[k]:.3f} s")
     path = figure(
-        out / "sloshing-3d.png",
-        f"Swirling sloshing, L0 = {case.particle_spacing} m",
+        out / f"{name}.png",
+        f"Swirling sloshing ({name}), L0 = {case.particle_spacing} m",
         [
             ("t [s]", "corner elevation [m]", [(t, probes[name], name) for name in CORNERS]),
             ("t [s]", "swirl angle / 2 pi", [(t[window], angle / (2 * np.pi), "angle of a + i b")]),
             ("t [s]", "gauge pressure [Pa]", [(t, probes["P1"], "P1"), (t, probes["P2"], "P2")]),
         ],
     )
-    return Validation("sloshing-3d", resolution, checks, path, time.perf_counter() - started, notes)
+    return Validation(name, resolution, checks, path, time.perf_counter() - started, notes)
