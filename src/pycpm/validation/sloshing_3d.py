@@ -91,7 +91,7 @@ def run_case(name: str, resolution: str, out: Path) -> Validation:
     probes = read_probes(out)
     t = probes["time"]
     window = t >= SWIRL_FROM
-    a, b = antisymmetric_parts({name: probes[name][window] for name in CORNERS})
+    a, b = antisymmetric_parts({corner: probes[corner][window] for corner in CORNERS})
     angle = swirl_angle(a, b)
     turns, direction, swirling = turns_in_one_direction(angle)
     round_ = roundness(a[swirling], b[swirling])
@@ -126,14 +126,14 @@ def run_case(name: str, resolution: str, out: Path) -> Validation:
         f"swirl: {turns:.2f} revolutions {'counter-clockwise' if direction > 0 else 'clockwise'} seen from above, "
         f"t = {t[window][swirling][0]:.2f} to {t[window][swirling][-1]:.2f} s",
     ]
-    for name in ("P1", "P2"):
-        k = int(np.nanargmax(probes[name]))
-        notes.append(f"{name}: peak {probes[name][k]:.0f} Pa at t = {t[k]:.3f} s")
+    for sensor in ("P1", "P2"):
+        k = int(np.nanargmax(probes[sensor]))
+        notes.append(f"{sensor}: peak {probes[sensor][k]:.0f} Pa at t = {t[k]:.3f} s")
     path = figure(
         out / f"{name}.png",
         f"Swirling sloshing ({name}), L0 = {case.particle_spacing} m",
         [
-            ("t [s]", "corner elevation [m]", [(t, probes[name], name) for name in CORNERS]),
+            ("t [s]", "corner elevation [m]", [(t, probes[corner], corner) for corner in CORNERS]),
             ("t [s]", "swirl angle / 2 pi", [(t[window], angle / (2 * np.pi), "angle of a + i b")]),
             ("t [s]", "gauge pressure [Pa]", [(t, probes["P1"], "P1"), (t, probes["P2"], "P2")]),
         ],
