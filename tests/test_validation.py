@@ -2,6 +2,7 @@
 `make test` does not), except lobovsky-dam-break's (short: H/30 to t sqrt(g/H) = 5); the full ones are
 `pycpm validate NAME --resolution full`. The other tests check the validations' measures."""
 
+from types import SimpleNamespace
 import numpy as np
 import pytest
 
@@ -179,6 +180,34 @@ def test_swirl_counts_turns_and_refuses_a_standing_wave():
     a, b = a + noise[0], a + noise[1]
     assert sloshing_3d.turns_in_one_direction(sloshing_3d.swirl_angle(a, b))[0] < 2.0  # 1.25: noise drifts
     assert sloshing_3d.roundness(a, b) < 0.1
+
+
+def test_the_prismatic_swirl_validation_runs_its_own_case_under_its_own_name(tmp_path, monkeypatch):
+    """sloshing-3d-prismatic goes through sloshing_3d.run_case with its case, and its result and figure carry
+    its name (the loop over P1 and P2 once renamed them "P2"). The run is replaced by a swirl on the gauges."""
+    ran = []
+
+    class Run:
+        def __init__(self, case, out):
+            ran.append(case.name)
+
+        def run(self, progress):
+            return SimpleNamespace(
+                status="completed", reason="", steps=100, wall_time_s=1.0, time_solver_s=0.5, particles={"fluid": 1}
+            )
+
+    t = np.linspace(0.0, 6.0, 1201)
+    swirl = {"corner_00": -np.cos(2 * np.pi * t) - np.sin(2 * np.pi * t), "corner_10": np.cos(2 * np.pi * t)}
+    swirl["corner_01"] = np.sin(2 * np.pi * t)
+    swirl["corner_11"] = -swirl["corner_00"] - swirl["corner_10"] - swirl["corner_01"]
+    probes = {"time": t, "P1": 1.0 + t, "P2": 2.0 + t, **swirl}
+    monkeypatch.setattr(sloshing_3d, "Simulation", Run)
+    monkeypatch.setattr(sloshing_3d, "read_probes", lambda out: probes)
+    result = VALIDATIONS["sloshing-3d-prismatic"].run("coarse", tmp_path)
+    assert ran == ["sloshing-3d-prismatic"]
+    assert result.name == "sloshing-3d-prismatic" and result.figure == tmp_path / "sloshing-3d-prismatic.png"
+    assert result.passed, result.table()
+    assert any(note.startswith("P2: peak 8 Pa at t = 6.000 s") for note in result.notes)
 
 
 def test_velocity_noise_is_zero_for_a_uniform_flow_and_the_noise_for_a_random_one():
