@@ -3,6 +3,7 @@
 `pycpm validate NAME --resolution full`. The other tests check the validations' measures."""
 
 from types import SimpleNamespace
+
 import numpy as np
 import pytest
 

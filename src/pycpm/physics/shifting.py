@@ -101,12 +101,12 @@ def shifting(positions, is_fluid, near_surface, pairs, scales, along_surface):
             g2 -= normal_part * c2
             # dr = -D grad C must not lead out of the water: where a wall tilts n (a contact line), drop the
             # part of dr away from the fluid neighbours' side f, i.e. keep grad C . f <= 0.
-            f = f0 * f0 + f1 * f1 + f2 * f2
+            f_squared = f0 * f0 + f1 * f1 + f2 * f2
             outward = g0 * f0 + g1 * f1 + g2 * f2
             if outward > 0.0:
-                g0 -= outward * f0 / f
-                g1 -= outward * f1 / f
-                g2 -= outward * f2 / f
+                g0 -= outward * f0 / f_squared
+                g1 -= outward * f1 / f_squared
+                g2 -= outward * f2 / f_squared
         # dr_i = -D grad C_i, capped so that no particle moves more than a fifth of a spacing in one step.
         scale = -min(coefficient * h * speed * dt, SHIFTING_DIFFUSION * h * h) * pair_factor
         length = abs(scale) * math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
