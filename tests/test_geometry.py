@@ -141,9 +141,12 @@ def test_water_stays_out_of_a_submerged_block_and_rests_on_it(obstacle, tmp_path
     assert summary.probes["top"]["peak"] == pytest.approx(1000.0 * 9.81 * 0.08, rel=0.1)
 
 
-def _bad_case(tmp_path, wall=None, region=None, dimensions=3):
+TANK = {"name": "tank", "box": [[0, 0, 0], [0.3, 0.3, 0.3]]}
+
+
+def _bad_case(tmp_path, wall=None, region=None, dimensions=3, walls=None):
     water = region or {"fluid": "water", "box": [[0.02, 0.02, 0.02], [0.28, 0.28, 0.2]]}
-    case = _case3d([wall or {"name": "tank", "box": [[0, 0, 0], [0.3, 0.3, 0.3]]}], [water])
+    case = _case3d(walls or [wall or TANK], [water])
     path = tmp_path / "case.toml"
     import tomli_w
 
@@ -172,25 +175,45 @@ def _open_box(path):
         ),
         (lambda p: trimesh.creation.box(extents=[0.3, 0.3, 0.03]).export(p), "obstacle", "thin along axis z"),
         (lambda p: trimesh.creation.box(extents=[0.3, 0.3, 0.3]).export(p), "mm", "thin along axis"),
+        (lambda p: trimesh.creation.box(extents=[300, 300, 300]).export(p), "wall", "times the regions' box"),
+        (lambda p: trimesh.creation.box(extents=[100, 100, 100]).export(p), "in tank", "times the containers' box"),
+        (
+            lambda p: trimesh.creation.box(bounds=[[0.5, 0.1, 0.1], [0.6, 0.2, 0.2]]).export(p),
+            "in tank",
+            "outside the containers' box",
+        ),
     ],
-    ids=["missing", "unreadable", "open-region", "open-obstacle", "degenerate", "thin", "millimetres"],
+    ids=[
+        "missing",
+        "unreadable",
+        "open-region",
+        "open-obstacle",
+        "degenerate",
+        "thin",
+        "millimetres",
+        "container-in-millimetres",
+        "obstacle-in-millimetres",
+        "obstacle-outside",
+    ],
 )
 def test_bad_meshes_exit_2_with_a_message_naming_the_key(make, where, message, tmp_path, capsys):
     if make is not None:
         make(tmp_path / "part.stl")
     mesh = {"mesh": "part.stl"}
-    wall = region = None
+    wall = region = walls = None
     if where == "wall":
         wall = {"name": "tank"} | mesh
+    elif where == "in tank":
+        walls = [TANK, {"name": "block", "obstacle": True} | mesh]
     elif where == "obstacle" or where == "mm":
         wall = {"name": "tank", "obstacle": True, "offset": [0.0, 0.0, 0.0]} | mesh
         if where == "mm":
             wall["scale"] = 0.001
     else:
         region = {"fluid": "water"} | mesh
-    assert main(["run", _bad_case(tmp_path, wall, region), "--out", str(tmp_path / "out")]) == 2
+    assert main(["run", _bad_case(tmp_path, wall, region, walls=walls), "--out", str(tmp_path / "out")]) == 2
     error = capsys.readouterr().err
-    key = "regions[0].mesh" if where == "region" else "walls[0].mesh"
+    key = {"region": "regions[0].mesh", "in tank": "walls[1].mesh"}.get(where, "walls[0].mesh")
     assert key in error and message in error and "Traceback" not in error
 
 

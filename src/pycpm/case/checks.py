@@ -152,6 +152,7 @@ def check_case(case: Case, base_directory: Path) -> None:
 
     if case.time_step.fixed is not None and case.time_step.max is not None:
         raise CaseError("time_step.max", case.time_step.max, "cannot be combined with time_step.fixed")
+    _check_meshes_in_domain(case)
     _check_probes_inside(case)
     _check_size(case)
 
@@ -196,6 +197,48 @@ def _corners(item, mesh_of) -> np.ndarray:
         return mesh_of(item).bounds
     shape = next(getattr(item, k) for k in ("box", "polygon", "polyline") if getattr(item, k, None) is not None)
     return np.asarray(shape, float)
+
+
+#: A mesh this many times larger than what it is measured against along every axis is taken for a unit slip.
+OVERSIZE = 10.0
+
+
+def _check_meshes_in_domain(case: Case) -> None:
+    """Refuse a mesh that does not belong to the case's domain, the box of its containers (the walls that hold
+    fluid: every wall but obstacles and open plates): a region, obstacle or plate mesh outside that box, or more
+    than OVERSIZE times its size along every axis, and a container mesh that many times the size of the regions
+    it holds. Both are what a file in other units or a wrong offset gives."""
+    spacing = case.particle_spacing
+    regions = [_corners(r, lambda m: region_mesh(m, spacing)) for r in case.regions]
+    containers, meshes = [], []  # meshes: (key, file, bounds, whether a container)
+    for i, region in enumerate(case.regions):
+        if region.mesh is not None:
+            meshes.append((f"regions[{i}].mesh", region.mesh, regions[i], False))
+    for i, wall in enumerate(case.walls):
+        mesh = wall_mesh(wall, spacing) if wall.mesh is not None else None
+        bounds = mesh.bounds if mesh is not None else _corners(wall, None)
+        container = not wall.obstacle and (mesh is None or mesh.is_watertight)
+        if container:
+            containers.append(bounds)
+        if mesh is not None:
+            meshes.append((f"walls[{i}].mesh", wall.mesh, bounds, container))
+    for key, path, (low, high), container in meshes:
+        reference, name = (regions, "the regions'") if container else (containers, "the containers'")
+        if not reference:
+            continue
+        every = np.concatenate(reference)
+        box_low, box_high = every.min(axis=0), every.max(axis=0)
+        span = f"spans {np.round(low, 6).tolist()} to {np.round(high, 6).tolist()} m"
+        box = f"{name} box {np.round(box_low, 6).tolist()} to {np.round(box_high, 6).tolist()}"
+        if np.all(high - low > OVERSIZE * (box_high - box_low)):
+            raise CaseError(
+                key,
+                path,
+                f"{span}, more than {OVERSIZE:g} times {box} along every axis: check scale (a file in "
+                "millimetres needs scale = 0.001)",
+            )
+        if not container and (np.any(high < box_low) or np.any(low > box_high)):
+            raise CaseError(key, path, f"{span}, outside {box}: check offset and scale")
 
 
 def _check_size(case: Case) -> None:
