@@ -10,6 +10,7 @@ from pycpm.generation.builder import build_particles
 from pycpm.particles import Kind
 from pycpm.physics import air
 from pycpm.physics import step as time_step
+from pycpm.physics.trapped_gas import TrappedGas, trapped_gas
 from pycpm.simulation import Simulation
 from pycpm.stepping import stepper_for
 
@@ -127,14 +128,34 @@ def test_open_space_tells_closed_voids_and_gaps_from_open_space():
     # more than a gap (GAP_VOLUME), one of 2.5 L0 is one.
     spacing = 0.01
     positions, ring = _ring_in_lattice(0.065, 28)  # 1.46 L0 apart
-    vented, ambient = air.open_space(positions, spacing)
+    space = air.open_space(positions, spacing)
+    vented, ambient = space.vented, space.ambient
     outer = np.any((positions < 0.5 * spacing) | (positions > 0.2 - 0.5 * spacing), axis=1)
     assert vented[outer].all() and not vented[~outer].any()
     assert ambient[-ring:].all()
     positions, ring = _ring_in_lattice(0.025, 12)  # 1.31 L0 apart
-    vented, ambient = air.open_space(positions, spacing)
+    space = air.open_space(positions, spacing)
+    vented, ambient = space.vented, space.ambient
     outer = np.any((positions < 0.5 * spacing) | (positions > 0.2 - 0.5 * spacing), axis=1)
     assert (vented == outer).all() and (ambient == outer).all()
+
+
+def test_a_closed_void_keeps_the_gas_it_closed_over_on_the_adiabat():
+    # The ring's disc is a closed void larger than a gap: it closes at p_atm, and as the ring shrinks its particles
+    # (free surface) take p_atm (V0 / V)^gamma, V the disc within the free surface half a spacing inside the ring.
+    # The grid's cells are L0 / 2 across: measured within 6.5 % of that gauge over a compression to 2.2 p_atm.
+    # The lattice around takes nothing; shrunk to a gap, the void holds no gas.
+    spacing, gamma = 0.01, 1.4
+    last = TrappedGas.none()
+    disc = lambda r: np.pi * (r - 0.5 * spacing) ** 2  # noqa: E731
+    for radius, count in [(0.065, 28), (0.062, 27), (0.058, 25), (0.055, 24), (0.05, 22), (0.025, 12)]:
+        positions, ring = _ring_in_lattice(radius, count)
+        surface = np.zeros(len(positions), bool)
+        surface[-ring:] = True
+        last, pressure = trapped_gas(air.open_space(positions, spacing), surface, spacing, last, gamma, P_ATM)
+        expected = P_ATM * ((disc(0.065) / disc(radius)) ** gamma - 1.0) if radius > 0.025 else 0.0
+        assert np.all(pressure[:-ring] == 0.0)
+        np.testing.assert_allclose(pressure[-ring:], expected, rtol=0.08)
 
 
 def _water_under_air(wall, air_top=0.3, spacing=0.02, **keys):

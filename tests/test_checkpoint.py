@@ -152,3 +152,17 @@ def test_second_sigint_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
     saved = load(tmp_path)  # The checkpoint before the interruption, whole
     assert saved._meta["stepper"]["steps"] < 15 and np.isfinite(saved.particles.position).all()
     assert signal.getsignal(signal.SIGINT) is before  # Handlers restored
+
+
+def test_a_restart_keeps_the_gas_of_a_trapped_void(tmp_path, one_thread):
+    # At L0 = 0.02 m the 3 cm slit of the air pocket's left tank is closed: the void over its water is trapped gas
+    # (physics.trapped_gas) from the first step, and a restart must carry its grid and amount on
+    keys = COARSE + ["time_step.fixed=0.001", "end_time=0.02"]
+    run = Simulation(load_case("air-pocket", keys).case, tmp_path)
+    run.run(progress=False)
+    saved = run.stepper.trapped
+    assert saved.amount.max() > 0.1  # m^2: the left tank's top, 1 m by about 0.3 m
+    resumed = Simulation(load_case("air-pocket", keys).case, tmp_path / "again", restart=tmp_path).stepper.trapped
+    for field in ("labels", "low", "amount"):
+        np.testing.assert_array_equal(getattr(resumed, field), getattr(saved, field))
+    assert resumed.cell == saved.cell

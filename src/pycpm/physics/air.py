@@ -134,7 +134,25 @@ VENT_CELL, OCCUPIED_REACH = 0.5, 1
 GAP_VOLUME = 16.0
 
 
-def open_space(positions: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class Space:
+    """The empty space around the particles (:func:`open_space`): per particle ``vented`` and ``ambient``; the grid
+    behind them: ``labels`` (face-connected sets of empty cells, 0 the occupied cells), ``low`` (the position of
+    cell 0's corner), ``cells`` (each particle's cell), ``volume`` (per label, its empty space in L0^dim), ``closed``
+    (per label: a closed void larger than a gap) and ``border`` (the width of the cube within which a particle
+    borders a cell)."""
+
+    vented: np.ndarray
+    ambient: np.ndarray
+    labels: np.ndarray
+    low: np.ndarray
+    cells: tuple
+    volume: np.ndarray
+    closed: np.ndarray
+    border: int
+
+
+def open_space(positions: np.ndarray, spacing: float) -> Space:
     """Per particle: whether it borders space open to the outside of the particles' bounding box (``vented``),
     and whether it borders open space or a closed void larger than a gap (``ambient``).
 
@@ -162,9 +180,12 @@ def open_space(positions: np.ndarray, spacing: float) -> tuple[np.ndarray, np.nd
     large[0] = False  # Label 0: the occupied cells
     border = 2 * OCCUPIED_REACH + 3
     at = tuple(index.T)
-    vented = ndimage.maximum_filter(labels == labels[(0,) * dim], size=border)[at]
+    outside = labels[(0,) * dim]
+    vented = ndimage.maximum_filter(labels == outside, size=border)[at]
     ambient = ndimage.maximum_filter(large[labels], size=border)[at]
-    return vented, vented | ambient
+    closed = large.copy()
+    closed[outside] = False
+    return Space(vented, vented | ambient, labels, low, at, sizes, closed, border)
 
 
 def closed_voids(
@@ -172,11 +193,11 @@ def closed_voids(
     interface: np.ndarray,
     air: np.ndarray,
     fluid_neighbours: np.ndarray,
-    space: tuple[np.ndarray, np.ndarray],
+    space: Space,
     at_atmosphere: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Free-surface particles of a run with air whose void is closed off from the outside (``space``: the
-    ``vented`` and ``ambient`` masks of :func:`open_space`):
+    :class:`Space` of :func:`open_space`):
     with air in the model such a void is a gap in the modelled fluid, not atmosphere, and p_atm there
     would put an atmospheric hole into it. Returns two masks:
 
@@ -197,7 +218,7 @@ def closed_voids(
     an open tank or leg, at any height. A particle without fluid neighbours is in neither mask.
     """
     candidates = surface & (fluid_neighbours > 0)
-    vented, ambient = space
+    vented, ambient = space.vented, space.ambient
     held = candidates & ~vented & (interface | air)
     return held, candidates & ~ambient & ~(interface | air) & ~at_atmosphere
 

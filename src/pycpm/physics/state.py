@@ -7,6 +7,7 @@ import numpy as np
 from pycpm.neighbours import NeighbourList
 from pycpm.operators import TaylorCoefficients
 from pycpm.physics.air import Phases
+from pycpm.physics.trapped_gas import TrappedGas
 
 
 @dataclass
@@ -37,3 +38,5 @@ class Surroundings:
     weights: np.ndarray  # Per pair, f_ij of Eqs. (18)-(19)
     density: np.ndarray  # rho* of Eq. (6)
     pocket_period: float  # The closed air pockets' shortest natural period (air.pocket_period) [s]; inf: none
+    trapped: TrappedGas  # The closed voids' gas (trapped_gas)
+    void_pressure: np.ndarray  # Per particle, the gauge pressure of the trapped void it borders as a surface particle

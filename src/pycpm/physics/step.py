@@ -44,6 +44,7 @@ from pycpm.physics.free_surface import detect_free_surface
 from pycpm.physics.model import Model
 from pycpm.physics.shifting import ShiftScales, shifting
 from pycpm.physics.state import Prediction, Surroundings
+from pycpm.physics.trapped_gas import TrappedGas, trapped_gas
 from pycpm.physics.viscosity import BandParticles, surface_viscosity
 
 
@@ -92,6 +93,7 @@ class TimeStepper:
         boundary.place_walls(particles, self._walls_at(0.0))
         if self.has_air:  # The first step's bound; each step then measures the pockets it sees
             self.diagnostics.pocket_period = self._initial_pocket_period()
+        self.trapped = TrappedGas.none()
         self.last_system: pressure_system.PressureSystem | None = None  # For inspection
         # The neighbours and coefficients the next step's viscous term uses (the last step's, at its r*)
         self.viscous_operators: tuple[NeighbourList, TaylorCoefficients] | None = None
@@ -99,8 +101,9 @@ class TimeStepper:
     def state(self) -> tuple[dict, dict]:
         """What the next step depends on beyond the particles: (arrays, plain values) for a checkpoint.
 
-        The clock, step count, timers, the last step's diagnostics and the viscous operators the next
-        step reuses; :meth:`restore` puts them back into a stepper built on the same particles."""
+        The clock, step count, timers, the last step's diagnostics, the viscous operators the next
+        step reuses and the trapped voids' gas; :meth:`restore` puts them back into a stepper built on the same
+        particles."""
         d = self.diagnostics
         arrays = {f"diagnostics.{name}": getattr(d, name) for name in DIAGNOSTIC_ARRAYS}
         if self.viscous_operators is not None:
@@ -112,7 +115,13 @@ class TimeStepper:
                 "viscous.laplacian": coefficients.laplacian,
                 "viscous.fit_order": coefficients.fit_order,
             }
+        arrays |= {
+            "trapped.labels": self.trapped.labels,
+            "trapped.low": self.trapped.low,
+            "trapped.amount": self.trapped.amount,
+        }
         values = {
+            "trapped_cell": self.trapped.cell,
             "time": self.time,
             "steps": self.steps,
             "time_solver": self.times.solver,
@@ -127,8 +136,8 @@ class TimeStepper:
         return arrays, values
 
     def restore(self, arrays: dict, values: dict) -> None:
-        """Put a :meth:`state` back: the clock, counters, diagnostics, viscous operators and the divergence
-        relaxation and liquid height resolved at the start of the run."""
+        """Put a :meth:`state` back: the clock, counters, diagnostics, viscous operators, trapped gas and the
+        divergence relaxation and liquid height resolved at the start of the run."""
         self.time, self.steps = values["time"], values["steps"]
         numerics = replace(self.model.numerics, divergence_relaxation=values["divergence_relaxation"])
         self.model = replace(self.model, numerics=numerics, liquid_height=values["liquid_height"])
@@ -140,6 +149,11 @@ class TimeStepper:
             unfitted_fraction=values["unfitted_fraction"],
             pocket_period=values["pocket_period"],
         )
+        self.trapped = TrappedGas.none()
+        if "trapped.labels" in arrays:  # Older checkpoints: the closed voids close anew at p_atm
+            self.trapped = TrappedGas(
+                arrays["trapped.labels"], arrays["trapped.low"], values["trapped_cell"], arrays["trapped.amount"]
+            )
         self.viscous_operators = None
         if "viscous.offsets" in arrays:
             neighbours = NeighbourList(arrays["viscous.offsets"], arrays["viscous.indices"], self.radius)
@@ -257,15 +271,20 @@ class TimeStepper:
         fluid_neighbours = neighbours.count_flagged(fluid)
         held = np.zeros(len(p), bool)
         pocket_period = math.inf
+        trapped, void_pressure = TrappedGas.none(), np.zeros(len(p))
         if phases.air.any():
             last = self.diagnostics.surface
             at_atmosphere = last if len(last) == len(p) else np.zeros(len(p), bool)
             space = air.open_space(positions, model.spacing)
+            air_gamma = float(gamma[compressible][0])
             held, filled = air.closed_voids(
                 surface, phases.interface, phases.air, fluid_neighbours, space, at_atmosphere
             )
             surface = surface & ~filled
-            pocket_period = self._pocket_period(neighbours, phases, space[0])
+            pocket_period = self._pocket_period(neighbours, phases, space.vented)
+            trapped, void_pressure = trapped_gas(
+                space, surface & ~held & fluid, model.spacing, self.trapped, air_gamma, model.atmospheric_pressure
+            )
         wet = boundary.wet_particles(positions, neighbours, p.kind, surface, p.nearest_wall, prediction.gravity)
         include = neighbours.pair_flags(wet)
         near_surface = surface | (neighbours.count_flagged(surface) > 0)
@@ -286,6 +305,8 @@ class TimeStepper:
             weights,
             density,
             pocket_period,
+            trapped,
+            void_pressure,
         )
 
     def _initial_pocket_period(self) -> float:
@@ -294,7 +315,7 @@ class TimeStepper:
         neighbours = find_neighbours(p.position, self.radius)
         gamma, compressible = model.per_fluid("gamma"), model.per_fluid("compressible").astype(bool)
         phases = air.phases(p.position, neighbours, p, compressible, gamma, model.atmospheric_pressure, model.spacing)
-        return self._pocket_period(neighbours, phases, air.open_space(p.position, model.spacing)[0])
+        return self._pocket_period(neighbours, phases, air.open_space(p.position, model.spacing).vented)
 
     def _pocket_period(self, neighbours: NeighbourList, phases: air.Phases, vented: np.ndarray) -> float:
         """air.pocket_period of the particles' pressure p^n, against the model's liquid column."""
@@ -389,6 +410,7 @@ class TimeStepper:
             gamma = self.model.per_fluid("gamma")
             p.density[phases.air] = air.air_density(p, phases.air, gamma, self.model.atmospheric_pressure)
         self.viscous_operators = around.neighbours, around.coefficients
+        self.trapped = around.trapped
         counted = self._counted_rows()
         interior = fluid & ~around.surface & counted
         water = interior & ~phases.air
