@@ -143,7 +143,7 @@ def test_open_space_tells_closed_voids_and_gaps_from_open_space():
 def test_a_closed_void_keeps_the_gas_it_closed_over_on_the_adiabat():
     # The ring's disc is a closed void larger than a gap: it closes at p_atm, and as the ring shrinks its particles
     # (free surface) take p_atm (V0 / V)^gamma, V the disc within the free surface half a spacing inside the ring.
-    # The grid's cells are L0 / 2 across: measured within 6.5 % of that gauge over a compression to 2.2 p_atm.
+    # The grid's cells are L0 / 2 across: measured within 6.2 % of that gauge over a compression to 2.2 p_atm.
     # The lattice around takes nothing; shrunk to a gap, the void holds no gas.
     spacing, gamma = 0.01, 1.4
     last = TrappedGas.none()

@@ -10,10 +10,12 @@ of the case's air (Eq. 20):
     p = p_atm (V_0 / V)^gamma,
 
 V_0 the void's amount of gas (its volume at p_atm), V its volume now: the empty cells of the grid
-plus the band of a quarter L0 between the free-surface particles and the cells they occupy (the
-free surface lies half a spacing beyond the particles' centres, and a particle occupies the cells
-within 0.75 L0 of its own), a quarter L0^dim for each free-surface particle that borders it. The
-free-surface particles that border it take p (their Dirichlet value) instead of p_atm.
+plus a band a quarter L0 deep along its rim (the free surface lies half a spacing beyond the
+particles' centres, and a particle occupies the cells within 0.75 L0 of its own). The rim's length
+(area in 3D) is the count of the void's cell faces on occupied cells times the face's size, over
+the mean of that count for a straight rim of any direction (4/pi in 2D, 3/2 in 3D). It reads the
+grid only, not the free-surface flags, which change from step to step. The free-surface particles
+that border the void take p (their Dirichlet value) instead of p_atm.
 
 A void is followed from step to step by its cells: the gas of a void of the last step goes to the
 voids of this step that overlap its cells, shared by the overlaps; a void that overlaps none closes
@@ -27,8 +29,10 @@ from scipy import ndimage
 
 from pycpm.physics.air import VENT_CELL, Space
 
-#: Volume of the band between a free-surface particle and the cells of the grid it occupies, in L0^dim.
+#: Depth of the band between the free surface and the cells of the grid that its particles occupy, in L0.
 SURFACE_BAND = 0.25
+#: Mean count of the grid's cell faces per unit of a straight rim's length (2D) or area (3D), over its directions.
+FACES_PER_RIM = {2: 4.0 / np.pi, 3: 1.5}
 
 
 @dataclass(frozen=True)
@@ -58,14 +62,24 @@ def trapped_gas(
         return TrappedGas.none(), np.zeros(len(surface))
     bordering = ndimage.maximum_filter(labels, size=space.border)[space.cells]
     bordering[~surface] = 0
-    count = np.bincount(bordering, minlength=len(closed))
-    count[0] = 0
-    volume = (space.volume + SURFACE_BAND * count) * spacing**labels.ndim
-    cell = VENT_CELL * spacing
+    dim, cell = labels.ndim, VENT_CELL * spacing
+    rim = _rim_faces(labels, len(closed)) * cell ** (dim - 1) / FACES_PER_RIM[dim]
+    volume = space.volume * spacing**dim + SURFACE_BAND * spacing * rim
     amount = _carried(labels, space.low, cell, last, volume, closed)
     ratio = np.divide(amount, volume, out=np.ones_like(volume), where=closed)
     gauge = atmospheric * (ratio**gamma - 1.0)
     return TrappedGas(labels, space.low, cell, amount), gauge[bordering]
+
+
+def _rim_faces(labels: np.ndarray, count: int) -> np.ndarray:
+    """Per label, the faces between its cells and occupied cells (label 0)."""
+    faces = np.zeros(count)
+    for axis in range(labels.ndim):
+        along = np.moveaxis(labels, axis, 0)
+        low, high = along[:-1], along[1:]
+        faces += np.bincount(low[(low > 0) & (high == 0)], minlength=count)
+        faces += np.bincount(high[(high > 0) & (low == 0)], minlength=count)
+    return faces
 
 
 def _carried(labels, low, cell, last: TrappedGas, volume, closed) -> np.ndarray:
