@@ -14,8 +14,8 @@ plus a band a quarter L0 deep along its rim (the free surface lies half a spacin
 particles' centres, and a particle occupies the cells within 0.75 L0 of its own). The rim's length
 (area in 3D) is the count of the void's cell faces on occupied cells times the face's size, over
 the mean of that count for a straight rim of any direction (4/pi in 2D, 3/2 in 3D). It reads the
-grid only, not the free-surface flags. The free-surface particles
-that border the void take p (their Dirichlet value) instead of p_atm.
+grid only, not the free-surface flags. The free-surface particles that border the void take p
+(their Dirichlet value) instead of p_atm.
 
 A void is followed from step to step by its cells: the gas of a void of the last step goes to the
 voids of this step that overlap its cells, shared by the overlaps; a void that overlaps none closes
