@@ -159,9 +159,13 @@ def test_a_restart_keeps_the_gas_of_a_trapped_void(tmp_path, one_thread):
     # (physics.trapped_gas) from the first step, and a restart must carry its grid and amount on
     keys = COARSE + ["time_step.fixed=0.001", "end_time=0.02"]
     run = Simulation(load_case("air-pocket", keys).case, tmp_path)
-    run.run(progress=False)
+    summary = run.run(progress=False)
     saved = run.stepper.trapped
     assert saved.amount.max() > 0.1  # m^2: the left tank's top, 1 m by about 0.3 m
+    assert summary.trapped_gas_steps == summary.steps  # Closed from the first step, and counted
+    assert (
+        summary.trapped_gas_gauge[0] <= saved.gauge_range()[0] <= saved.gauge_range()[1] <= summary.trapped_gas_gauge[1]
+    )
     resumed = Simulation(load_case("air-pocket", keys).case, tmp_path / "again", restart=tmp_path).stepper.trapped
     for field in ("labels", "low", "amount"):
         np.testing.assert_array_equal(getattr(resumed, field), getattr(saved, field))

@@ -54,6 +54,8 @@ class RunSummary:
     removed_particles: int  # Fluid particles that left an open domain (Simulation._leave)
     vented_air_particles: int  # Air particles that left an open tank's walls (Simulation._vent)
     pocket_limited_steps: int  # Steps whose length an air pocket's natural period set (Simulation._time_step)
+    trapped_gas_steps: int  # Steps with a closed void holding its gas (Simulation._count_trapped_gas)
+    trapped_gas_gauge: list  # The least and largest gauge pressure of such a void over those steps [Pa]
     warnings: list = field(default_factory=list)
     probes: dict = field(default_factory=dict)  # Each pressure probe's peak, its time and impulse (probes.csv)
     processes: list = field(default_factory=list)  # Over MPI processes: each one's particles and seconds (pycpm.ranks)
@@ -144,6 +146,8 @@ class Simulation:
             removed_particles=plan.removed,
             vented_air_particles=plan.vented,
             pocket_limited_steps=plan.pocket_limited,
+            trapped_gas_steps=plan.trapped_steps,
+            trapped_gas_gauge=list(plan.trapped_gauge),
             solver=self.stepper.solver.name,
             time_solver_s=self.stepper.times.solver,
             time_other_s=self.stepper.times.other,
@@ -182,6 +186,22 @@ class Simulation:
         plan, diagnostics = self.schedule, self.stepper.diagnostics
         plan.max_density_error = max(plan.max_density_error, diagnostics.density_error)
         plan.max_unfitted_fraction = max(plan.max_unfitted_fraction, diagnostics.unfitted_fraction)
+        self._count_trapped_gas(diagnostics.trapped_gauge)
+
+    def _count_trapped_gas(self, gauge: tuple[float, float] | None) -> None:
+        """Count a step with a trapped void (physics.trapped_gas) and its pressures; say so at the first."""
+        if gauge is None:
+            return
+        plan = self.schedule
+        plan.trapped_steps += 1
+        low, high = plan.trapped_gauge
+        plan.trapped_gauge = (min(low, gauge[0]), max(high, gauge[1]))
+        if plan.trapped_steps == 1:
+            print(
+                f"pycpm: note: from t = {self.time:.4g} s a closed void holds the gas it closed over (gauge "
+                f"{gauge[1]:.3g} Pa); the steps with one and their pressures are in summary.json",
+                file=sys.stderr,
+            )
 
     def _time_step(self, target: float) -> float:
         """The fixed step, or the stable step shortened so that whole steps reach ``target``; a step that an air

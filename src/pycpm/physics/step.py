@@ -67,6 +67,7 @@ class StepDiagnostics:
     density_error: float = 0.0  # Mean |rho* - rho0| / rho0 over interior water
     unfitted_fraction: float = 0.0  # Share of the fluid that is interior but has a first-order or no Taylor fit
     pocket_period: float = math.inf  # air.pocket_period at the step's r* and p^n [s]
+    trapped_gauge: tuple[float, float] | None = None  # Least and largest gauge pressure of trapped voids [Pa]
 
 
 DIAGNOSTIC_ARRAYS = ("surface", "wet", "fluid_neighbours")
@@ -119,6 +120,7 @@ class TimeStepper:
             "trapped.labels": self.trapped.labels,
             "trapped.low": self.trapped.low,
             "trapped.amount": self.trapped.amount,
+            "trapped.gauge": self.trapped.gauge,
         }
         values = {
             "trapped_cell": self.trapped.cell,
@@ -152,7 +154,11 @@ class TimeStepper:
         self.trapped = TrappedGas.none()
         if "trapped.labels" in arrays:  # Older checkpoints: the closed voids close anew at p_atm
             self.trapped = TrappedGas(
-                arrays["trapped.labels"], arrays["trapped.low"], values["trapped_cell"], arrays["trapped.amount"]
+                arrays["trapped.labels"],
+                arrays["trapped.low"],
+                values["trapped_cell"],
+                arrays["trapped.amount"],
+                arrays["trapped.gauge"],
             )
         self.viscous_operators = None
         if "viscous.offsets" in arrays:
@@ -434,6 +440,7 @@ class TimeStepper:
             density_error=float(error / waters) if waters else 0.0,
             unfitted_fraction=float(unfitted / max(1.0, fluids)),
             pocket_period=around.pocket_period,
+            trapped_gauge=around.trapped.gauge_range(),
         )
 
     def _counted_rows(self) -> np.ndarray:

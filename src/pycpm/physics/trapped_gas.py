@@ -38,17 +38,24 @@ FACES_PER_RIM = {2: 4.0 / np.pi, 3: 1.5}
 @dataclass(frozen=True)
 class TrappedGas:
     """The closed voids of a step: ``labels`` (the grid of :class:`~pycpm.physics.air.Space`, the trapped voids'
-    labels, 0 elsewhere), ``low`` (its cell 0's corner), ``cell`` (its cell size [m]) and ``amount`` (per label, the
-    gas as its volume at p_atm [m^dim]; 0 for labels that are not trapped voids)."""
+    labels, 0 elsewhere), ``low`` (its cell 0's corner), ``cell`` (its cell size [m]), ``amount`` (per label, the
+    gas as its volume at p_atm [m^dim]; 0 for labels that are not trapped voids) and ``gauge`` (per label, its gauge
+    pressure [Pa])."""
 
     labels: np.ndarray
     low: np.ndarray
     cell: float
     amount: np.ndarray
+    gauge: np.ndarray
 
     @staticmethod
     def none() -> "TrappedGas":
-        return TrappedGas(np.zeros((0,), np.int64), np.zeros(0), 1.0, np.zeros(1))
+        return TrappedGas(np.zeros((0,), np.int64), np.zeros(0), 1.0, np.zeros(1), np.zeros(1))
+
+    def gauge_range(self) -> tuple[float, float] | None:
+        """The least and largest gauge pressure of the trapped voids [Pa]; None without any."""
+        trapped = self.amount > 0
+        return (float(self.gauge[trapped].min()), float(self.gauge[trapped].max())) if trapped.any() else None
 
 
 def trapped_gas(
@@ -68,7 +75,7 @@ def trapped_gas(
     amount = _carried(labels, space.low, cell, last, volume, closed)
     ratio = np.divide(amount, volume, out=np.ones_like(volume), where=closed)
     gauge = atmospheric * (ratio**gamma - 1.0)
-    return TrappedGas(labels, space.low, cell, amount), gauge[bordering]
+    return TrappedGas(labels, space.low, cell, amount, gauge), gauge[bordering]
 
 
 def _rim_faces(labels: np.ndarray, count: int) -> np.ndarray:
