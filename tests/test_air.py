@@ -142,20 +142,50 @@ def test_open_space_tells_closed_voids_and_gaps_from_open_space():
 
 def test_a_closed_void_keeps_the_gas_it_closed_over_on_the_adiabat():
     # The ring's disc is a closed void larger than a gap: it closes at p_atm, and as the ring shrinks its particles
-    # (free surface) take p_atm (V0 / V)^gamma, V the disc within the free surface half a spacing inside the ring.
-    # The grid's cells are L0 / 2 across: measured within 6.2 % of that gauge over a compression to 2.2 p_atm.
-    # The lattice around takes nothing; shrunk to a gap, the void holds no gas.
+    # take p_atm (V0 / V)^gamma, V the disc within the free surface half a spacing inside the ring. The grid's
+    # cells are L0 / 2 across: measured within 6.2 % of that gauge over a compression to 2.2 p_atm. Particles
+    # that border open space keep p_atm; shrunk to a gap, the void holds no gas.
     spacing, gamma = 0.01, 1.4
     last = TrappedGas.none()
     disc = lambda r: np.pi * (r - 0.5 * spacing) ** 2  # noqa: E731
     for radius, count in [(0.065, 28), (0.062, 27), (0.058, 25), (0.055, 24), (0.05, 22), (0.025, 12)]:
         positions, ring = _ring_in_lattice(radius, count)
-        surface = np.zeros(len(positions), bool)
-        surface[-ring:] = True
-        last, pressure = trapped_gas(air.open_space(positions, spacing), surface, spacing, last, gamma, P_ATM)
+        space = air.open_space(positions, spacing)
+        every = np.ones(len(positions), bool)
+        last, pressure = trapped_gas(space, every, ~every, spacing, last, gamma, P_ATM)
         expected = P_ATM * ((disc(0.065) / disc(radius)) ** gamma - 1.0) if radius > 0.025 else 0.0
-        assert np.all(pressure[:-ring] == 0.0)
-        np.testing.assert_allclose(pressure[-ring:], expected, rtol=0.08)
+        assert space.vented.sum() > 50 and np.all(pressure[space.vented] == 0.0)
+        np.testing.assert_allclose(pressure[-ring:], expected, rtol=0.065)
+
+
+def _lattice_with_hole(spacing, hole, keep=lambda p: np.zeros(len(p), bool)):
+    """A square lattice 0.6 x 0.4 m with the nodes strictly inside the box ``hole`` removed, those that ``keep``
+    picks (a mask of positions) kept."""
+    grid = np.stack(np.meshgrid(np.arange(61), np.arange(41), indexing="ij"), -1).reshape(-1, 2) * spacing
+    (x0, y0), (x1, y1) = hole
+    inside = (grid[:, 0] > x0 + 1e-9) & (grid[:, 0] < x1 - 1e-9) & (grid[:, 1] > y0 + 1e-9) & (grid[:, 1] < y1 - 1e-9)
+    return grid[~inside | keep(grid)]
+
+
+def test_a_trapped_void_that_opens_in_part_keeps_the_share_of_the_part_still_closed():
+    # A closed void 40 by 20 L0 is cut in two by a row of particles, and its right half opened to the outside.
+    # The left half keeps the gas of the cells it holds: near p_atm (the row took 2 % of its space), not the
+    # whole void's gas squeezed into half of it (1.8 p_atm over).
+    spacing, gamma = 0.01, 1.4
+    before = _lattice_with_hole(spacing, [[0.1, 0.1], [0.5, 0.3]])
+    every = np.ones(len(before), bool)
+    last, pressure = trapped_gas(
+        air.open_space(before, spacing), every, ~every, spacing, TrappedGas.none(), gamma, P_ATM
+    )
+    assert last.amount.max() > 0 and np.all(pressure == 0.0)
+    divider = lambda p: np.isclose(p[:, 0], 0.3)  # noqa: E731
+    after = _lattice_with_hole(spacing, [[0.1, 0.1], [0.6 + spacing, 0.3]], keep=divider)  # Open to the right
+    space = air.open_space(after, spacing)
+    every = np.ones(len(after), bool)
+    gas, pressure = trapped_gas(space, every, ~every, spacing, last, gamma, P_ATM)
+    left = (after[:, 0] < 0.25) & (after[:, 1] > 0.05) & (after[:, 1] < 0.35) & ~space.vented
+    assert left.sum() > 20 and np.all(np.abs(pressure[left]) < 0.05 * P_ATM)
+    assert np.all(pressure[space.vented] == 0.0) and (gas.amount > 0).sum() == 1
 
 
 def _water_under_air(wall, air_top=0.3, spacing=0.02, **keys):
@@ -284,6 +314,7 @@ def test_a_stiff_pocket_sets_the_time_step_and_says_so(tmp_path, capsys):
     assert np.diff([0.0] + steps).max() <= bound * (1 + 1e-9)
     # 0.02 s in 9 steps of at most 2.36 ms; the last one's length the end time sets
     assert summary.pocket_limited_steps == summary.steps - 1 == 8
+    assert summary.trapped_gas_steps == 0 and summary.trapped_gas_gauge is None  # Air fills the box: no void
     assert "an air pocket's natural period sets the time step" in capsys.readouterr().err
     fixed = _water_under_air(CLOSED_BOX, air_top=0.25, end_time=0.004, time_step={"fixed": 0.004})
     summary = Simulation(validate_case(fixed), tmp_path / "fixed").run(progress=False)

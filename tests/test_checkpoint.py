@@ -155,9 +155,9 @@ def test_second_sigint_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
 
 
 def test_a_restart_keeps_the_gas_of_a_trapped_void(tmp_path, one_thread):
-    # At L0 = 0.02 m the 3 cm slit of the air pocket's left tank is closed: the void over its water is trapped gas
+    # At L0 = 0.02 m the 1 cm slit of the air pocket's left tank is closed: the void over its water is trapped gas
     # (physics.trapped_gas) from the first step, and a restart must carry its grid and amount on
-    keys = COARSE + ["time_step.fixed=0.001", "end_time=0.02"]
+    keys = COARSE + ["time_step.fixed=0.001", "end_time=0.02", "numerics.trapped_gas=true"]
     run = Simulation(load_case("air-pocket", keys).case, tmp_path)
     summary = run.run(progress=False)
     saved = run.stepper.trapped

@@ -154,8 +154,8 @@ def _bad_case(tmp_path, wall=None, region=None, dimensions=3, walls=None):
     return str(path)
 
 
-def _open_box(path):
-    box = trimesh.creation.box(extents=[0.2, 0.2, 0.2])
+def _open_box(path, size=0.2):
+    box = trimesh.creation.box(extents=[size] * 3)
     trimesh.Trimesh(box.vertices, box.faces[:-2]).export(path)
 
 
@@ -176,6 +176,7 @@ def _open_box(path):
         (lambda p: trimesh.creation.box(extents=[0.3, 0.3, 0.03]).export(p), "obstacle", "thin along axis z"),
         (lambda p: trimesh.creation.box(extents=[0.3, 0.3, 0.3]).export(p), "mm", "thin along axis"),
         (lambda p: trimesh.creation.box(extents=[300, 300, 300]).export(p), "wall", "times the regions' box"),
+        (lambda p: _open_box(p, 300), "wall", "times the regions' box"),
         (lambda p: trimesh.creation.box(extents=[100, 100, 100]).export(p), "in tank", "times the containers' box"),
         (
             lambda p: trimesh.creation.box(bounds=[[0.5, 0.1, 0.1], [0.6, 0.2, 0.2]]).export(p),
@@ -192,6 +193,7 @@ def _open_box(path):
         "thin",
         "millimetres",
         "container-in-millimetres",
+        "open-tank-in-millimetres",
         "obstacle-in-millimetres",
         "obstacle-outside",
     ],

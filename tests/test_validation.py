@@ -131,7 +131,7 @@ def test_air_pocket_container_matches_its_case_and_the_seed():
     c = Container()
     line = np.array(case.walls[0].polyline)
     assert line[:, 0].max() - line[:, 0].min() == pytest.approx(1.0 + c.channel_length + c.right_length)
-    assert sorted(set(line[:, 1])) == pytest.approx([0.0, c.channel_height, c.right_height, 0.47, 0.5])  # 0.47: vent
+    assert sorted(set(line[:, 1])) == pytest.approx([0.0, c.channel_height, c.right_height, 0.49, 0.5])
     air = next(r for r in case.regions if r.fluid == "air")
     assert air.box[0][1] == pytest.approx(c.depth) and air.box[1][1] == pytest.approx(c.right_height)
     assert air.box[1][0] - air.box[0][0] == pytest.approx(c.right_length)

@@ -42,7 +42,7 @@ class Schedule:
     vented: int = 0  # Air particles that left an open tank's walls into the atmosphere (Simulation._vent)
     pocket_limited: int = 0  # Steps whose length an air pocket's natural period set (Simulation._time_step)
     trapped_steps: int = 0  # Steps with a trapped void (Simulation._count_trapped_gas)
-    trapped_gauge: tuple = (0.0, 0.0)  # Least and largest gauge pressure of a trapped void over those steps [Pa]
+    trapped_gauge: tuple | None = None  # Least and largest gauge pressure of a trapped void over those steps [Pa]
     fixed_step_ratio: float = 0.0  # Largest time_step.fixed / stable step warned of (Simulation._check_fixed_step)
 
 

@@ -55,7 +55,7 @@ class RunSummary:
     vented_air_particles: int  # Air particles that left an open tank's walls (Simulation._vent)
     pocket_limited_steps: int  # Steps whose length an air pocket's natural period set (Simulation._time_step)
     trapped_gas_steps: int  # Steps with a closed void holding its gas (Simulation._count_trapped_gas)
-    trapped_gas_gauge: list  # The least and largest gauge pressure of such a void over those steps [Pa]
+    trapped_gas_gauge: list | None  # The least and largest gauge pressure of such a void over those steps [Pa]
     warnings: list = field(default_factory=list)
     probes: dict = field(default_factory=dict)  # Each pressure probe's peak, its time and impulse (probes.csv)
     processes: list = field(default_factory=list)  # Over MPI processes: each one's particles and seconds (pycpm.ranks)
@@ -147,7 +147,7 @@ class Simulation:
             vented_air_particles=plan.vented,
             pocket_limited_steps=plan.pocket_limited,
             trapped_gas_steps=plan.trapped_steps,
-            trapped_gas_gauge=list(plan.trapped_gauge),
+            trapped_gas_gauge=None if plan.trapped_gauge is None else list(plan.trapped_gauge),
             solver=self.stepper.solver.name,
             time_solver_s=self.stepper.times.solver,
             time_other_s=self.stepper.times.other,
@@ -194,7 +194,7 @@ class Simulation:
             return
         plan = self.schedule
         plan.trapped_steps += 1
-        low, high = plan.trapped_gauge
+        low, high = gauge if plan.trapped_gauge is None else plan.trapped_gauge
         plan.trapped_gauge = (min(low, gauge[0]), max(high, gauge[1]))
         if plan.trapped_steps == 1:
             print(

@@ -205,15 +205,16 @@ OVERSIZE = 10.0
 
 def _check_meshes_in_domain(case: Case) -> None:
     """Refuse a mesh that does not belong to the case's domain, the box of its containers (the walls that hold
-    fluid: every wall but obstacles and open plates): a region, obstacle or plate mesh outside that box, or more
-    than OVERSIZE times its size along every axis, and a container mesh that many times the size of the regions
-    it holds. Both are what a file in other units or a wrong offset gives."""
+    fluid: every wall but obstacles and open plates; without any, the regions' box): a mesh more than OVERSIZE
+    times that box along every axis (a container mesh: the regions' box), and an obstacle or plate mesh outside
+    it. Both are what a file in other units or a wrong offset gives. A region may lie outside the containers (water
+    released from above an open tank)."""
     spacing = case.particle_spacing
     regions = [_corners(r, lambda m: region_mesh(m, spacing)) for r in case.regions]
-    containers, meshes = [], []  # meshes: (key, file, bounds, whether a container)
+    containers, meshes = [], []  # meshes: (key, file, bounds, whether a container, whether a wall)
     for i, region in enumerate(case.regions):
         if region.mesh is not None:
-            meshes.append((f"regions[{i}].mesh", region.mesh, regions[i], False))
+            meshes.append((f"regions[{i}].mesh", region.mesh, regions[i], False, False))
     for i, wall in enumerate(case.walls):
         mesh = wall_mesh(wall, spacing) if wall.mesh is not None else None
         bounds = mesh.bounds if mesh is not None else _corners(wall, None)
@@ -221,9 +222,9 @@ def _check_meshes_in_domain(case: Case) -> None:
         if container:
             containers.append(bounds)
         if mesh is not None:
-            meshes.append((f"walls[{i}].mesh", wall.mesh, bounds, container))
-    for key, path, (low, high), container in meshes:
-        reference, name = (regions, "the regions'") if container else (containers, "the containers'")
+            meshes.append((f"walls[{i}].mesh", wall.mesh, bounds, container, True))
+    for key, path, (low, high), container, wall in meshes:
+        reference, name = (containers, "the containers'") if containers and not container else (regions, "the regions'")
         if not reference:
             continue
         every = np.concatenate(reference)
@@ -237,7 +238,7 @@ def _check_meshes_in_domain(case: Case) -> None:
                 f"{span}, more than {OVERSIZE:g} times {box} along every axis: check scale (a file in "
                 "millimetres needs scale = 0.001)",
             )
-        if not container and (np.any(high < box_low) or np.any(low > box_high)):
+        if wall and not container and (np.any(high < box_low) or np.any(low > box_high)):
             raise CaseError(key, path, f"{span}, outside {box}: check offset and scale")
 
 

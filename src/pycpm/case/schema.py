@@ -207,6 +207,12 @@ class Numerics(_Strict):
         description="Shift the particles on and next to the free surface too, along the surface only: the part of "
         "-D grad C along the normal (from the centroid of the particle's neighbours) removed (Lind et al. 2012)",
     )
+    trapped_gas: bool = Field(
+        False,
+        description="With air in the model: a closed void larger than a gap that no air particle borders keeps the "
+        "gas it closed over on the air's adiabat, p = p_atm (V0 / V)^gamma, as its free-surface particles' value "
+        "(pycpm.physics.trapped_gas; off: p_atm)",
+    )
     surface_viscosity: float = Field(
         0.1,
         ge=0.0,

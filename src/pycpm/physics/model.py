@@ -31,6 +31,7 @@ class Numerics:
     collision_restitution: float
     shifting: float  # A of D = A h U dt; 0: off
     surface_shifting: bool  # Shift the free-surface band along the surface too
+    trapped_gas: bool  # Closed voids of a run with air keep their gas on the adiabat
     surface_viscosity: float  # beta of the band viscosity nu = beta L0 sqrt(|g| L0); 0: off
     surface_blend: float | None  # Void-ball clearance from which surface rows are blended; None: off
     reorder_interval: int  # Steps between reorderings of the particles by cell

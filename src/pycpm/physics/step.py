@@ -282,15 +282,21 @@ class TimeStepper:
             last = self.diagnostics.surface
             at_atmosphere = last if len(last) == len(p) else np.zeros(len(p), bool)
             space = air.open_space(positions, model.spacing)
-            air_gamma = float(gamma[compressible][0])
             held, filled = air.closed_voids(
                 surface, phases.interface, phases.air, fluid_neighbours, space, at_atmosphere
             )
             surface = surface & ~filled
             pocket_period = self._pocket_period(neighbours, phases, space.vented)
-            trapped, void_pressure = trapped_gas(
-                space, surface & ~held & fluid, model.spacing, self.trapped, air_gamma, model.atmospheric_pressure
-            )
+            if model.numerics.trapped_gas:
+                trapped, void_pressure = trapped_gas(
+                    space,
+                    surface & ~held & fluid,
+                    phases.air,
+                    model.spacing,
+                    self.trapped,
+                    float(gamma[compressible][0]),
+                    model.atmospheric_pressure,
+                )
         wet = boundary.wet_particles(positions, neighbours, p.kind, surface, p.nearest_wall, prediction.gravity)
         include = neighbours.pair_flags(wet)
         near_surface = surface | (neighbours.count_flagged(surface) > 0)

@@ -17,9 +17,14 @@ the mean of that count for a straight rim of any direction (4/pi in 2D, 3/2 in 3
 grid only, not the free-surface flags. The free-surface particles that border the void take p
 (their Dirichlet value) instead of p_atm.
 
-A void is followed from step to step by its cells: the gas of a void of the last step goes to the
-voids of this step that overlap its cells, shared by the overlaps; a void that overlaps none closes
-now, at p_atm. A void that opens to the outside or shrinks to a gap loses its gas.
+A void is followed from step to step by its cells: the gas of a void of the last step is shared
+between open space and this step's closed voids by how many of its cells each holds now (cells now
+occupied or in a gap take none), and the closed voids keep their shares. A void that opens loses
+the share of the part that opened, one that shrinks to a gap loses its gas, and a void that holds
+none of the last step's gas closes now, at p_atm. A void that an air particle borders is inside a
+pocket of air, not trapped gas. Free-surface particles that also border open space keep p_atm.
+
+The option ``numerics.trapped_gas`` switches it on (off by default: docs/theory.md, venting).
 """
 
 from dataclasses import dataclass
@@ -59,21 +64,35 @@ class TrappedGas:
 
 
 def trapped_gas(
-    space: Space, surface: np.ndarray, spacing: float, last: TrappedGas, gamma: float, atmospheric: float
+    space: Space,
+    surface: np.ndarray,
+    air: np.ndarray,
+    spacing: float,
+    last: TrappedGas,
+    gamma: float,
+    atmospheric: float,
 ) -> tuple[TrappedGas, np.ndarray]:
     """The trapped voids of this step (their gas carried over from ``last``) and per particle the gauge pressure of
-    the void that it borders, for the free-surface particles ``surface`` that border one (0 elsewhere)."""
-    closed = space.closed
-    labels = np.where(closed[space.labels], space.labels, 0)
+    the void that it borders, for the free-surface particles ``surface`` that border one and no open space (0
+    elsewhere). A closed void that an ``air`` particle borders lies inside a pocket of air, whose particles hold
+    its pressure (:func:`pycpm.physics.air.closed_voids`): it is not trapped gas."""
+
+    def near(grid):  # Per particle, the largest label of ``grid`` within the border of its cell
+        return ndimage.maximum_filter(grid, size=space.border)[space.cells]
+
+    trapped = space.closed.copy()
+    if trapped.any() and air.any():
+        trapped[near(np.where(trapped[space.labels], space.labels, 0))[air]] = False
+    labels = np.where(trapped[space.labels], space.labels, 0)
     if not labels.any():
         return TrappedGas.none(), np.zeros(len(surface))
-    bordering = ndimage.maximum_filter(labels, size=space.border)[space.cells]
-    bordering[~surface] = 0
+    bordering = near(labels)
+    bordering[~surface | space.vented] = 0
     dim, cell = labels.ndim, VENT_CELL * spacing
-    rim = _rim_faces(labels, len(closed)) * cell ** (dim - 1) / FACES_PER_RIM[dim]
+    rim = _rim_faces(labels, len(trapped)) * cell ** (dim - 1) / FACES_PER_RIM[dim]
     volume = space.volume * spacing**dim + SURFACE_BAND * spacing * rim
-    amount = _carried(labels, space.low, cell, last, volume, closed)
-    ratio = np.divide(amount, volume, out=np.ones_like(volume), where=closed)
+    amount = _carried(space, trapped, cell, last, volume)
+    ratio = np.divide(amount, volume, out=np.ones_like(volume), where=trapped)
     gauge = atmospheric * (ratio**gamma - 1.0)
     return TrappedGas(labels, space.low, cell, amount, gauge), gauge[bordering]
 
@@ -89,25 +108,26 @@ def _rim_faces(labels: np.ndarray, count: int) -> np.ndarray:
     return faces
 
 
-def _carried(labels, low, cell, last: TrappedGas, volume, closed) -> np.ndarray:
-    """Per label of ``labels``, the gas of the last step's voids that overlap its cells, shared by the overlaps;
-    its ``volume`` where it overlaps none (it closes now, at p_atm)."""
-    amount = np.where(closed, volume, 0.0)
+def _carried(space: Space, trapped: np.ndarray, cell: float, last: TrappedGas, volume: np.ndarray) -> np.ndarray:
+    """Per label of ``space``, the gas of the last step's trapped voids shared between open space and this step's
+    ``trapped`` voids by how many of their cells each holds now (cells now occupied or in a gap take no share), kept
+    by the trapped voids; a trapped void that holds none of them closes now, at p_atm (its ``volume``)."""
+    amount = np.where(trapped, volume, 0.0)
     if last.labels.size == 0 or not last.amount.any():
         return amount
-    cells = np.argwhere(labels > 0)
-    mine = labels[tuple(cells.T)]
-    centre = low + (cells + 0.5) * cell
-    before = np.floor((centre - last.low) / last.cell).astype(np.int64)
-    inside = np.all((before >= 0) & (before < np.array(last.labels.shape)), axis=1)
-    theirs = np.zeros(len(cells), np.int64)
-    theirs[inside] = last.labels[tuple(before[inside].T)]
-    pairs = theirs > 0
+    cells = np.argwhere(last.labels > 0)
+    theirs = last.labels[tuple(cells.T)]
+    now = np.floor((last.low + (cells + 0.5) * last.cell - space.low) / cell).astype(np.int64)
+    inside = np.all((now >= 0) & (now < np.array(space.labels.shape)), axis=1)
+    mine = np.zeros(len(cells), np.int64)
+    mine[inside] = space.labels[tuple(now[inside].T)]  # 0: occupied now
+    outside = space.labels.flat[0]  # The padded box's corner: open space
+    pairs = (mine > 0) & (trapped[mine] | (mine == outside))  # Gaps are water's: they take no share
     if not pairs.any():
         return amount
     pair, overlap = np.unique(np.stack([theirs[pairs], mine[pairs]], 1), axis=0, return_counts=True)
     share = overlap / np.bincount(pair[:, 0], weights=overlap, minlength=len(last.amount))[pair[:, 0]]
     carried = np.bincount(pair[:, 1], weights=share * last.amount[pair[:, 0]], minlength=len(amount))
-    gets = np.bincount(pair[:, 1], minlength=len(amount)) > 0
-    amount[gets] = carried[gets]
+    takes = trapped & (np.bincount(pair[:, 1], minlength=len(amount)) > 0)
+    amount[takes] = carried[takes]
     return amount
