@@ -8,7 +8,7 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
-from pycpm.case import validate_case
+from pycpm.case import load_case, validate_case
 from pycpm.case.schema import Wall
 from pycpm.cli import main
 from pycpm.generation.builder import build_particles
@@ -234,6 +234,25 @@ def test_inverted_normals_of_a_closed_mesh_are_repaired_and_said(tmp_path, capsy
     wall = particles.kind == Kind.WALL
     bottom = wall & (particles.position[:, 2] < 1e-9) & (np.abs(particles.position[:, :2] - 0.15).max(axis=1) < 0.1)
     np.testing.assert_allclose(particles.normal[bottom], [[0.0, 0.0, -1.0]] * bottom.sum(), atol=1e-12)
+
+
+@pytest.mark.parametrize("pack", [False, True])
+def test_a_packed_fill_holds_water_at_rest_beside_a_curved_wall(pack, tmp_path):
+    # Water at rest in the mesh cylinder at L0 = 0.02 m for 0.3 s. On the bare lattice the fluid starts 0.5-1.5 L0
+    # from the curved wall and the contact line moves (0.059 m/s measured); with the region packed in its layers
+    # the water stays at rest (1.5e-7 m/s). The layers keep their heights and the particles their count.
+    case = load_case(
+        "hydrostatic-cylinder", ["particle_spacing=0.02", "end_time=0.3", "output.snapshot_interval=1"]
+    ).case
+    case.regions[0].pack = pack
+    simulation = Simulation(case, tmp_path)
+    fluid = simulation.particles.kind == Kind.FLUID
+    assert fluid.sum() == 690  # Packing moves particles, it adds or removes none
+    heights = np.unique(np.round(simulation.particles.position[fluid, 2], 9))
+    assert len(heights) == 10  # 0.2 m of water in layers of 0.02 m
+    assert simulation.run(progress=False).status == "completed"
+    speed = np.linalg.norm(simulation.particles.velocity[fluid], axis=1).max()
+    assert (speed < 1e-5) if pack else (speed > 1e-2)
 
 
 def test_a_region_mesh_fills_its_inside(tmp_path):

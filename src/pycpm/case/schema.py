@@ -50,6 +50,11 @@ class Region(_Strict):
     conform: bool = Field(
         False, description="Re-space each vertical lattice column so its top particle lies on the region's top"
     )
+    pack: bool = Field(
+        False,
+        description="Relax the region's particles within 4 L0 of a wall in their horizontal layers, so that they "
+        "sit evenly beside curved walls (pycpm.generation.packing)",
+    )
     pressure: float | None = Field(
         None, gt=0.0, description="Compressible fluid: initial absolute pressure [Pa]; default atmospheric_pressure"
     )

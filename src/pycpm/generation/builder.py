@@ -6,6 +6,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pycpm.case.errors import CaseError
+from pycpm.generation.packing import pack_layers
 from pycpm.generation.fill import fill_regions
 from pycpm.case.schema import Case
 from pycpm.generation.walls import MIN_SEPARATION, WallParticles, build_wall, clearance, surface_distance
@@ -51,6 +52,10 @@ def build_particles(case: Case) -> ParticleSet:
                 if wall.obstacle:
                     _say_overlap(wall.name, fluid_region[depth < 0.0])
         fluid_position, fluid_region = fluid_position[keep], fluid_region[keep]
+        packed = np.array([region.pack for region in case.regions])[fluid_region]
+        if packed.any():
+            gravity = np.asarray(case.gravity, float)
+            fluid_position = pack_layers(fluid_position, packed, solid, solid_normal, gravity, spacing)
     if len(fluid_position) == 0:
         raise CaseError(
             "regions",
