@@ -92,6 +92,20 @@ ERRORS = [
         "numerics.surface_blend",
         "0.95",
     ),
+    ("trapped gas without air", _edit(["numerics"], {"trapped_gas": True}), "numerics.trapped_gas", "compressible"),
+    (
+        "trapped gas of two gammas",
+        {
+            **_edit(["numerics"], {"trapped_gas": True}),
+            "fluids": BASE["fluids"]
+            | {
+                "air": {"density": 1.2, "viscosity": 2e-5, "compressible": True, "gamma": 1.4},
+                "gas": {"density": 1.8, "viscosity": 2e-5, "compressible": True, "gamma": 1.3},
+            },
+        },
+        "numerics.trapped_gas",
+        "one gamma",
+    ),
     (
         "stop before start",
         _edit(["motions", "shake"], BASE["motions"]["shake"] | {"start": 2.0, "stop": 1.0}),

@@ -31,6 +31,15 @@ def check_case(case: Case, base_directory: Path) -> None:
             "reaches a void-ball clearance of 0.93 (0.64 in 2D)",
         )
 
+    gammas = {name: fluid.gamma for name, fluid in case.fluids.items() if fluid.compressible}
+    if case.numerics.trapped_gas and len(set(gammas.values())) != 1:
+        raise CaseError(
+            "numerics.trapped_gas",
+            True,
+            "needs a compressible fluid (its gamma is the trapped gas's), all of one gamma: "
+            + (", ".join(f"{name}: gamma = {g}" for name, g in gammas.items()) or "the case has none"),
+        )
+
     for name, fluid in case.fluids.items():
         if fluid.compressible and fluid.sound_speed is not None:
             raise CaseError(
