@@ -156,6 +156,8 @@ def test_a_closed_void_keeps_the_gas_it_closed_over_on_the_adiabat():
         expected = P_ATM * ((disc(0.065) / disc(radius)) ** gamma - 1.0) if radius > 0.025 else 0.0
         assert space.vented.sum() > 50 and np.all(pressure[space.vented] == 0.0)
         np.testing.assert_allclose(pressure[-ring:], expected, rtol=0.065)
+        beside_air, _ = trapped_gas(space, every, every, spacing, last, gamma, P_ATM)
+        assert not beside_air.amount.any()  # Bordered by air: the air's pocket, not trapped gas
 
 
 def _lattice_with_hole(spacing, hole, keep=lambda p: np.zeros(len(p), bool)):

@@ -62,8 +62,7 @@ def pack_layers(
         near = (r > 1e-12 * spacing) & (r < h)
         push = np.zeros_like(d)
         push[near] = ((1.0 - r[near] / h) ** 2 / r[near])[:, None] * d[near]
-        total = np.zeros_like(points)
-        np.add.at(total, i, push)
-        np.add.at(total, j, -push)
-        points[moves] += STEP * spacing * total[moves]
+        for axis in range(points.shape[1]):
+            total = np.bincount(i, push[:, axis], len(points)) - np.bincount(j, push[:, axis], len(points))
+            points[moves, axis] += STEP * spacing * total[moves]
     return points[: len(fluid)]

@@ -532,7 +532,8 @@ def build(model: Model, particles: ParticleSet, prediction, around, flow: np.nda
     )
     compressibility = compressible_rows(model, p, phases.air, liquid, around.held, flow_divergence, source, dt)
     role, known = roles(p.kind, around.surface, around.wet, around.coefficients.fit_order, around.held)
-    known = np.where(role == Role.DIRICHLET, around.void_pressure, known)  # Trapped voids' gas (trapped_gas)
+    if around.void_pressure is not None:  # Trapped voids' gas (trapped_gas)
+        known = np.where(role == Role.DIRICHLET, around.void_pressure, known)
     head = dummy_heads(positions, p.kind, p.nearest_wall, phases.pair_density, prediction.gravity)
     gauge = p.pressure - model.atmospheric_pressure
     mean_row = (p.kind == Kind.WALL) | around.held

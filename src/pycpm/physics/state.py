@@ -39,4 +39,4 @@ class Surroundings:
     density: np.ndarray  # rho* of Eq. (6)
     pocket_period: float  # The closed air pockets' shortest natural period (air.pocket_period) [s]; inf: none
     trapped: TrappedGas  # The closed voids' gas (trapped_gas)
-    void_pressure: np.ndarray  # Per particle, the gauge pressure of the trapped void it borders as a surface particle
+    void_pressure: np.ndarray | None  # Per particle, the gauge pressure of the trapped void it borders; None: off

@@ -277,7 +277,7 @@ class TimeStepper:
         fluid_neighbours = neighbours.count_flagged(fluid)
         held = np.zeros(len(p), bool)
         pocket_period = math.inf
-        trapped, void_pressure = TrappedGas.none(), np.zeros(len(p))
+        trapped, void_pressure = TrappedGas.none(), None
         if phases.air.any():
             last = self.diagnostics.surface
             at_atmosphere = last if len(last) == len(p) else np.zeros(len(p), bool)

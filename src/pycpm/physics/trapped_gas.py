@@ -125,9 +125,10 @@ def _carried(space: Space, trapped: np.ndarray, cell: float, last: TrappedGas, v
     pairs = (mine > 0) & (trapped[mine] | (mine == outside))  # Gaps are water's: they take no share
     if not pairs.any():
         return amount
-    pair, overlap = np.unique(np.stack([theirs[pairs], mine[pairs]], 1), axis=0, return_counts=True)
-    share = overlap / np.bincount(pair[:, 0], weights=overlap, minlength=len(last.amount))[pair[:, 0]]
-    carried = np.bincount(pair[:, 1], weights=share * last.amount[pair[:, 0]], minlength=len(amount))
-    takes = trapped & (np.bincount(pair[:, 1], minlength=len(amount)) > 0)
+    key, overlap = np.unique(theirs[pairs] * len(amount) + mine[pairs], return_counts=True)  # One key per pair
+    old, new = np.divmod(key, len(amount))
+    share = overlap / np.bincount(old, weights=overlap, minlength=len(last.amount))[old]
+    carried = np.bincount(new, weights=share * last.amount[old], minlength=len(amount))
+    takes = trapped & (np.bincount(new, minlength=len(amount)) > 0)
     amount[takes] = carried[takes]
     return amount
