@@ -93,6 +93,31 @@ def test_the_3d_dam_break_over_two_ranks(tmp_path):
     assert held.min() < len(one["ident"])  # A rank holds less than the whole tank
 
 
+#: The closed tank's air 7 cm deep, a closed void of 3 cm between it and the lid: the air and the void span every slab.
+AIR_UNDER_A_VOID = ("time_step.fixed=none", "regions.1.box=[[0.0, 0.2], [0.4, 0.27]]")
+
+
+@needs_petsc
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_air_under_a_closed_void_over_ranks_keeps_its_pocket_and_its_step(tmp_path, ranks):
+    # A slab's own grid would see the void run out of its box, call it open and the air's top vented (the step then
+    # 4.5 ms, 1e-4 m off in 10 steps); the pocket's graph cut at the slabs would not ring as one. The Courant step is
+    # the pocket's (its period over 20: 3.1 ms), not the velocity's or the case's largest step.
+    one = _steps(tmp_path, 1, "air-water-hydrostatic", 20, *AIR_UNDER_A_VOID)
+    many = _steps(tmp_path, ranks, "air-water-hydrostatic", 20, *AIR_UNDER_A_VOID)
+    assert 3.0e-3 < one["dt"][0] < 3.3e-3
+    _assert_same(one, many, 1e-12)
+
+
+@needs_petsc
+def test_twenty_u_tube_air_steps_over_ranks_are_the_one_process_steps(tmp_path):
+    # The air spring's pocket in the closed leg, the open leg's water at p_atm, the channel between: the stiff air
+    # rows carry round-off a little further than the dam break's (5e-12 of the velocity over 20 steps).
+    one = _steps(tmp_path, 1, "u-tube-air", 20)
+    many = _steps(tmp_path, 2, "u-tube-air", 20)
+    _assert_same(one, many, 1e-10)
+
+
 def test_a_repartition_comes_early_for_a_move_of_half_the_margin_or_an_imbalance():
     model = SimpleNamespace(spacing=0.01)  # Half the margin: 2 cm
     assert not _unbalanced([(0.019, 100), (0.0, 100)], model, 0.0)

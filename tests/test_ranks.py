@@ -226,10 +226,10 @@ def test_a_launcher_that_mpi_does_not_see_is_refused_before_the_run(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
-def test_a_run_with_air_is_refused_before_any_message():
-    case = load_case("u-tube-air").case
+def test_a_run_with_trapped_gas_is_refused_before_any_message():
+    case = load_case("u-tube-air", ["numerics.trapped_gas=true"]).case
     particles = build_particles(case)
-    with pytest.raises(NotDecomposable, match="a run with air cannot be decomposed"):
+    with pytest.raises(NotDecomposable, match="numerics.trapped_gas = true cannot be decomposed"):
         DecomposedTimeStepper(model_of(case, particles), particles, None, "petsc-mumps", comm=None)
 
 

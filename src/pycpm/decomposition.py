@@ -36,9 +36,14 @@ each particle's row of them goes with it, its neighbours renumbered as the new r
 places the cuts anew and sends each particle to its new owner (migration) and its halo copies to
 their holders.
 
-Refused (:class:`NotDecomposable`): runs with air (their pockets, ``physics.air.pocket_period`` and
-``open_space``, are connected over the whole domain), and more processes than work (a slab narrower
-than r_e).
+Air: its pockets and the empty space around the particles are connected over the whole domain. The
+grid of :func:`pycpm.physics.air.open_space` is the whole run's, its occupied cells the union of every
+rank's (one allreduce of the grid), and each rank labels it; the pocket graph of
+:func:`pycpm.physics.air.pocket_period` is gathered on every rank (its owned air particles and their
+pairs), so that each rank finds the pockets and their period one process finds.
+
+Refused (:class:`NotDecomposable`): ``numerics.trapped_gas`` (its gas is carried from step to step by the
+grid's voids, not yet over ranks), and more processes than work (a slab narrower than r_e).
 """
 
 import time
@@ -52,8 +57,8 @@ from pycpm.linalg.petsc import PetscSolver, petsc_module
 from pycpm.neighbours import NeighbourList
 from pycpm.operators.taylor import TaylorCoefficients
 from pycpm.operators import influence_radius
-from pycpm.particles import Kind, ParticleSet
-from pycpm.physics import integration
+from pycpm.particles import ParticleSet
+from pycpm.physics import air, integration
 from pycpm.physics.step import DIAGNOSTIC_ARRAYS, TimeStepper
 
 #: Influence radii of the halo (module docstring: 3.9 r_e already gives the one-process step).
@@ -101,8 +106,11 @@ class DecomposedTimeStepper(TimeStepper):
     """
 
     def __init__(self, model, particles: ParticleSet, walls, solver_name: str, comm):
-        if np.any(model.per_fluid("compressible").astype(bool)[particles.fluid] & (particles.kind == Kind.FLUID)):
-            raise NotDecomposable("a run with air cannot be decomposed over processes yet: run it in one process")
+        if model.numerics.trapped_gas:
+            raise NotDecomposable(
+                "numerics.trapped_gas = true cannot be decomposed over processes yet: run it in one process, or "
+                "set numerics.trapped_gas = false"
+            )
         self.comm = comm
         self.halo_width = HALO_HOPS * influence_radius(model.spacing) + MARGIN * model.spacing
         whole = particles.select(np.ones(len(particles), bool))
@@ -141,6 +149,41 @@ class DecomposedTimeStepper(TimeStepper):
 
     def _counted_rows(self) -> np.ndarray:
         return self.owned
+
+    def _anywhere(self, flag: bool) -> bool:
+        return bool(self.comm.allreduce(bool(flag), op=_op("LOR")))
+
+    def _open_space(self, positions: np.ndarray) -> air.Space:
+        """The whole run's grid (air.open_space over the ranks), each rank marking its owned particles' cells."""
+        return air.open_space(positions, self.model.spacing, self._reduced, self.owned)
+
+    def _reduced(self, array: np.ndarray, op: str) -> np.ndarray:
+        """``array`` reduced elementwise over the ranks (``op`` "min" or "max")."""
+        whole = np.empty_like(array)
+        self.comm.Allreduce(np.ascontiguousarray(array), whole, op=_op(op.upper()))
+        return whole
+
+    def _whole_pockets(self, graph: air.PocketGraph) -> air.PocketGraph:
+        """The pocket graph over all ranks, on every rank: each rank's owned air particles as nodes, with the pairs
+        that have an owned end (every pair has one on some rank; a pair of two halo particles may be wrong at the
+        halo's edge), numbered by increasing ident."""
+        ident, owned = self.particles.ident[graph.rows], self.owned[graph.rows]
+        kept = owned[graph.first] | owned[graph.second]
+        piece = (
+            ident[owned],
+            graph.interface[owned],
+            graph.gamma_p[owned],
+            graph.vented[owned],
+            ident[graph.first[kept]],
+            ident[graph.second[kept]],
+        )
+        nodes, interface, gamma_p, vented, first, second = (
+            np.concatenate(column) for column in zip(*self.comm.allgather(piece))
+        )
+        order = np.argsort(nodes)
+        nodes, interface, gamma_p, vented = nodes[order], interface[order], gamma_p[order], vented[order]
+        first, second = np.searchsorted(nodes, first), np.searchsorted(nodes, second)
+        return air.PocketGraph(nodes, interface, gamma_p, vented, first, second)
 
     def _totals(self, values: np.ndarray) -> np.ndarray:
         return self.comm.allreduce(values)

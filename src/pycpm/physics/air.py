@@ -23,6 +23,7 @@ about 10^3 at L0 = 5 mm and dt = 0.5 ms: the air is stiff only at the scale of a
 """
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
@@ -95,17 +96,19 @@ def phases(
     gamma: np.ndarray,
     atmospheric_pressure: float,
     spacing: float,
+    air_anywhere: bool | None = None,
 ) -> Phases:
     """The :class:`Phases` of the step at ``positions``.
 
     Water: its reference density. Air: its state at p^n on the adiabat (Eq. 20). Walls and
     dummies: the phase, density and distance of the fluid beside them, so that a wall
-    under air carries the air's hydrostatics, not the water's.
+    under air carries the air's hydrostatics, not the water's. ``air_anywhere``: whether the run has air
+    particles anywhere (over processes, on another rank too); by default whether these particles have.
     """
     p = particles
     fluid = p.kind == Kind.FLUID
     air = fluid & compressible[p.fluid]
-    if not air.any():
+    if not (air.any() if air_anywhere is None else air_anywhere):
         return Phases(p.fluid, p.reference_density, None, air, np.zeros(len(p), bool))
     density = p.reference_density.copy()
     density[air] = air_density(p, air, gamma, atmospheric_pressure)
@@ -152,7 +155,9 @@ class Space:
     border: int
 
 
-def open_space(positions: np.ndarray, spacing: float) -> Space:
+def open_space(
+    positions: np.ndarray, spacing: float, reduce: Callable | None = None, marks: np.ndarray | None = None
+) -> Space:
     """Per particle: whether it borders space open to the outside of the particles' bounding box (``vented``),
     and whether it borders open space or a closed void larger than a gap (``ambient``).
 
@@ -164,15 +169,25 @@ def open_space(positions: np.ndarray, spacing: float) -> Space:
     its own along every axis. A void inside a pocket of air, closed by water and walls, is empty but
     not open: its particles are not vented, whatever their height. Cube filters are separable (one
     pass per axis), which keeps this at a few per cent of a step.
+
+    Over processes each rank holds some of the particles: ``reduce(array, op)`` gives ``array`` reduced over the
+    ranks (``op`` "min" or "max", elementwise), and only the rows ``marks`` (the rank's own particles; all rows by
+    default) mark their cells. The grid is then the whole run's: its corner and extent reduced over the ranks,
+    its occupied cells the union of the ranks' marks, so that every rank labels the grid one process would, and
+    ``vented`` and ``ambient`` of each of its rows are one process's.
     """
+    reduce = reduce or (lambda array, op: array)
     dim = positions.shape[1]
     cell = VENT_CELL * spacing
     pad = OCCUPIED_REACH + 3
-    low = positions.min(axis=0) - pad * cell
+    marked = positions if marks is None else positions[marks]
+    low = reduce(marked.min(axis=0, initial=np.inf), "min") - pad * cell
     index = np.floor((positions - low) / cell).astype(np.int64)
-    shape = tuple(index.max(axis=0) + pad + 1)
-    occupied = np.zeros(shape, bool)
-    occupied[tuple(index.T)] = True
+    top = np.floor((marked.max(axis=0, initial=-np.inf) - low) / cell)
+    shape = tuple(reduce(top, "max").astype(np.int64) + pad + 1)
+    occupied = np.zeros(shape, np.uint8)
+    occupied[tuple(np.floor((marked - low) / cell).astype(np.int64).T)] = 1
+    occupied = reduce(occupied, "max").astype(bool)
     occupied = ndimage.maximum_filter(occupied, size=2 * OCCUPIED_REACH + 1)
     labels, _ = ndimage.label(~occupied)
     sizes = np.bincount(labels.ravel()) * VENT_CELL**dim
@@ -223,16 +238,36 @@ def closed_voids(
     return held, candidates & ~ambient & ~(interface | air) & ~at_atmosphere
 
 
-def pocket_period(
-    neighbours: NeighbourList,
-    phases: Phases,
-    vented: np.ndarray,
-    gamma_p: np.ndarray,
-    spacing: float,
-    liquid_density: float,
-    column: float,
-) -> float:
-    """The shortest natural period [s] of the closed air pockets, as a mass on the pocket's spring.
+@dataclass(frozen=True)
+class PocketGraph:
+    """The air particles as nodes (``rows``: their rows; gathered over processes, their idents) with what
+    :func:`pocket_period` sums over a pocket: ``interface`` (in the interface's first layer), ``gamma_p`` (gamma p,
+    p absolute) and ``vented`` (borders open space); ``first`` and ``second``: the pairs of air particles in each
+    other's support, as node numbers."""
+
+    rows: np.ndarray
+    interface: np.ndarray
+    gamma_p: np.ndarray
+    vented: np.ndarray
+    first: np.ndarray
+    second: np.ndarray
+
+
+def pocket_graph(neighbours: NeighbourList, phases: Phases, vented: np.ndarray, gamma_p: np.ndarray) -> PocketGraph:
+    """The :class:`PocketGraph` of the air particles of ``phases`` (``vented`` and ``gamma_p`` per particle)."""
+    rows = np.flatnonzero(phases.air)
+    local = np.full(len(phases.air), -1)
+    local[rows] = np.arange(rows.size)
+    counts = neighbours.offsets[rows + 1] - neighbours.offsets[rows]
+    slots = np.arange(counts.sum()) + np.repeat(neighbours.offsets[rows] - (np.cumsum(counts) - counts), counts)
+    first, second = np.repeat(np.arange(rows.size), counts), local[neighbours.indices[slots]]
+    pairs = second >= 0  # Both air
+    interface = phases.layer[rows] == 0.5 if rows.size else np.zeros(0, bool)
+    return PocketGraph(rows, interface, gamma_p[rows], vented[rows], first[pairs], second[pairs])
+
+
+def pocket_period(graph: PocketGraph, spacing: float, liquid_density: float, column: float) -> float:
+    """The shortest natural period [s] of the closed air pockets of ``graph``, as a mass on the pocket's spring.
 
     A pocket is a set of air particles connected through their supports, none of which borders open space
     (``vented``, :func:`open_space`), with N particles of which N_i are in the interface's first layer: its
@@ -243,23 +278,15 @@ def pocket_period(
     liquid's height (the built-in cases': 2-3 h), so T is an underestimate there, on the side of a smaller step.
     Without a closed pocket touching water (or with h = 0): infinity.
     """
-    air = phases.air
-    rows = np.flatnonzero(air)
-    if rows.size == 0 or column <= 0.0:
+    nodes = graph.interface.size
+    if nodes == 0 or column <= 0.0:
         return math.inf
-    local = np.full(len(air), -1)
-    local[rows] = np.arange(rows.size)
-    counts = neighbours.offsets[rows + 1] - neighbours.offsets[rows]
-    slots = np.arange(counts.sum()) + np.repeat(neighbours.offsets[rows] - (np.cumsum(counts) - counts), counts)
-    first, second = np.repeat(np.arange(rows.size), counts), local[neighbours.indices[slots]]
-    pairs = second >= 0  # Both air; the pairs stay in row order, so they are the rows of a CSR graph as they come
-    starts = np.concatenate([[0], np.cumsum(np.bincount(first[pairs], minlength=rows.size))])
-    graph = sparse.csr_matrix((np.ones(pairs.sum()), second[pairs], starts), shape=(rows.size,) * 2)
-    _, label = csgraph.connected_components(graph, directed=False)
+    edges = (np.ones(graph.first.size), (graph.first, graph.second))
+    _, label = csgraph.connected_components(sparse.csr_matrix(edges, shape=(nodes, nodes)), directed=False)
     count = np.bincount(label)
-    interface = np.bincount(label, phases.layer[rows] == 0.5)
-    stiffness = np.bincount(label, gamma_p[rows]) / count
-    closed = (np.bincount(label, vented[rows]) == 0) & (interface > 0)
+    interface = np.bincount(label, graph.interface)
+    stiffness = np.bincount(label, graph.gamma_p) / count
+    closed = (np.bincount(label, graph.vented) == 0) & (interface > 0)
     if not closed.any():
         return math.inf
     height = spacing * count[closed] / interface[closed]

@@ -86,7 +86,7 @@ class TimeStepper:
         keep_blas_single_threaded()  # After the solver's imports have loaded SciPy's OpenBLAS
         keep_freed_memory()
         compressible = model.per_fluid("compressible").astype(bool)
-        self.has_air = bool(np.any(compressible[particles.fluid] & (particles.kind == Kind.FLUID)))
+        self.has_air = self._anywhere(bool(np.any(compressible[particles.fluid] & (particles.kind == Kind.FLUID))))
         self.times = StepTimes()
         self.diagnostics = StepDiagnostics()
         self.steps = 0
@@ -273,15 +273,18 @@ class TimeStepper:
         neighbours = find_neighbours(positions, self.radius)
         surface = detect_free_surface(positions, neighbours, p.kind, p.normal, model.spacing)
         gamma, compressible = model.per_fluid("gamma"), model.per_fluid("compressible").astype(bool)
-        phases = air.phases(positions, neighbours, p, compressible, gamma, model.atmospheric_pressure, model.spacing)
+        air_anywhere = self._anywhere(bool(np.any(compressible[p.fluid] & fluid)))
+        phases = air.phases(
+            positions, neighbours, p, compressible, gamma, model.atmospheric_pressure, model.spacing, air_anywhere
+        )
         fluid_neighbours = neighbours.count_flagged(fluid)
         held = np.zeros(len(p), bool)
         pocket_period = math.inf
         trapped, void_pressure = TrappedGas.none(), None
-        if phases.air.any():
+        if air_anywhere:
             last = self.diagnostics.surface
             at_atmosphere = last if len(last) == len(p) else np.zeros(len(p), bool)
-            space = air.open_space(positions, model.spacing)
+            space = self._open_space(positions)
             held, filled = air.closed_voids(
                 surface, phases.interface, phases.air, fluid_neighbours, space, at_atmosphere
             )
@@ -326,8 +329,10 @@ class TimeStepper:
         p, model = self.particles, self.model
         neighbours = find_neighbours(p.position, self.radius)
         gamma, compressible = model.per_fluid("gamma"), model.per_fluid("compressible").astype(bool)
-        phases = air.phases(p.position, neighbours, p, compressible, gamma, model.atmospheric_pressure, model.spacing)
-        return self._pocket_period(neighbours, phases, air.open_space(p.position, model.spacing).vented)
+        phases = air.phases(
+            p.position, neighbours, p, compressible, gamma, model.atmospheric_pressure, model.spacing, self.has_air
+        )
+        return self._pocket_period(neighbours, phases, self._open_space(p.position).vented)
 
     def _pocket_period(self, neighbours: NeighbourList, phases: air.Phases, vented: np.ndarray) -> float:
         """air.pocket_period of the particles' pressure p^n, against the model's liquid column."""
@@ -336,7 +341,20 @@ class TimeStepper:
         gamma_p = model.per_fluid("gamma")[p.fluid] * p.pressure
         density = float(model.per_fluid("density")[liquid].min()) if liquid.any() else 0.0
         column = model.liquid_height if density > 0 else 0.0
-        return air.pocket_period(neighbours, phases, vented, gamma_p, model.spacing, density, column)
+        graph = self._whole_pockets(air.pocket_graph(neighbours, phases, vented, gamma_p))
+        return air.pocket_period(graph, model.spacing, density, column)
+
+    def _anywhere(self, flag: bool) -> bool:
+        """``flag`` of these particles, or of any process's."""
+        return flag
+
+    def _open_space(self, positions: np.ndarray) -> air.Space:
+        """air.open_space of the particles at ``positions``."""
+        return air.open_space(positions, self.model.spacing)
+
+    def _whole_pockets(self, graph: air.PocketGraph) -> air.PocketGraph:
+        """The air's pocket graph over all processes (one process: ``graph``)."""
+        return graph
 
     def _largest_fluid_speed(self, velocity: np.ndarray, fluid: np.ndarray) -> float:
         """The largest speed of the ``fluid`` rows (the shifting's U; a decomposed stepper takes it over all ranks)."""

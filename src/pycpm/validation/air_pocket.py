@@ -18,6 +18,7 @@ Not in CI (validation/README.md): its ringing is not yet within the bounds at ei
 
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 from pathlib import Path
 
 import numpy as np
@@ -130,6 +131,36 @@ def dominant_frequency(time_s: np.ndarray, signal: np.ndarray, above: float = 0.
     return float((peak + 0.5 * (a - c) / (a - 2 * b + c)) / (size * dt))
 
 
+def excitation(case) -> float:
+    """The roll's frequency [Hz]."""
+    return case.motions["roll"].omega / (2 * np.pi)
+
+
+class Measured(NamedTuple):
+    """The figures of an ``air-pocket`` run (:func:`measure`)."""
+
+    frequency: float  # The pocket's dominant frequency over RINGING s after the first impact [Hz]
+    first_impact: float  # When the pocket first reaches half its peak [s]
+    peak: float  # The pocket's largest pressure over p_atm [Pa]
+    peak_time: float
+    time: np.ndarray  # The probe times and the pocket's pressure over p_atm (P_A1)
+    pocket: np.ndarray
+
+
+def measure(out: Path) -> Measured:
+    """The figures of the ``air-pocket`` run in ``out``: the ringing after the first impact (the first time the pocket
+    reaches half its peak), over RINGING seconds, above three times the excitation frequency (the sloshing that
+    drives the pocket)."""
+    case = load_case(out / "case.toml").case
+    probes = read_probes(out)
+    t, pocket = probes["time"], probes["P_A1"] - case.atmospheric_pressure
+    peak = int(np.argmax(pocket))
+    first = int(np.argmax(pocket >= 0.5 * pocket[peak]))
+    after = (t >= t[first]) & (t <= t[first] + RINGING)
+    frequency = dominant_frequency(t[after], pocket[after], 3 * excitation(case)) if after.sum() > 16 else float("nan")
+    return Measured(frequency, float(t[first]), float(pocket[peak]), float(t[peak]), t, pocket)
+
+
 def run(resolution: str, out: Path) -> Validation:
     case = load_case("air-pocket", RESOLUTIONS[resolution]).case
     air = case.fluids["air"]
@@ -140,15 +171,8 @@ def run(resolution: str, out: Path) -> Validation:
     )
     started = time.perf_counter()
     summary = Simulation(case, out).run(progress=False)
-    probes = read_probes(out)
-    t, pocket = probes["time"], probes["P_A1"] - case.atmospheric_pressure
-    peak = int(np.argmax(pocket))
-    # The ringing after the first impact (the first time the pocket reaches half its peak), over RINGING
-    # seconds, above three times the excitation frequency (the sloshing that drives the pocket).
-    first = int(np.argmax(pocket >= 0.5 * pocket[peak]))
-    after = (t >= t[first]) & (t <= t[first] + RINGING)
-    excitation = case.motions["roll"].omega / (2 * np.pi)
-    frequency = dominant_frequency(t[after], pocket[after], 3 * excitation) if after.sum() > 16 else float("nan")
+    m = measure(out)
+    frequency, t, pocket, probes = m.frequency, m.time, m.pocket, read_probes(out)
     checks = [
         Check("simulated time / end time - 1", summary.simulated_time / case.end_time - 1.0, 1e-9, "", "completed"),
         Check(
@@ -170,10 +194,10 @@ def run(resolution: str, out: Path) -> Validation:
     notes = [
         f"{summary.particles['fluid']} fluid particles, L0 = {case.particle_spacing} m, status {summary.status}"
         + (f" ({summary.reason})" if summary.reason else ""),
-        f"peak air pressure {pocket[peak]:.0f} Pa over p_atm at t = {t[peak]:.3f} s; first impact at "
-        f"t = {t[first]:.3f} s; lowest {pocket.min():.0f} Pa at t = {t[int(np.argmin(pocket))]:.3f} s; "
+        f"peak air pressure {m.peak:.0f} Pa over p_atm at t = {m.peak_time:.3f} s; first impact at "
+        f"t = {m.first_impact:.3f} s; lowest {pocket.min():.0f} Pa at t = {t[int(np.argmin(pocket))]:.3f} s; "
         f"dominant frequency over {RINGING} s after the first impact {frequency:.3f} Hz (above "
-        f"{3 * excitation:.2f} Hz); Eq. (25) bounds {low:.3f}-{high:.3f} Hz; Eq. (25) with the potential-flow "
+        f"{3 * excitation(case):.2f} Hz); Eq. (25) bounds {low:.3f}-{high:.3f} Hz; Eq. (25) with the potential-flow "
         f"mass of the container at rest (potential_mass) {potential:.3f} Hz",
     ]
     return Validation("air-pocket", resolution, checks, path, time.perf_counter() - started, notes)
