@@ -47,14 +47,27 @@ def _assert_same(one: dict, many: dict, tolerance: float) -> None:
 @needs_petsc
 @pytest.mark.parametrize("ranks, spacing", [(2, "0.0025"), (3, "0.005")])
 def test_twenty_dam_break_steps_over_ranks_are_the_one_process_steps(tmp_path, ranks, spacing):
-    # 3 ranks (more than this machine's cores; at 20 across to stay quick): uneven slabs. Round-off only: the sums
+    # 3 ranks (more than this machine's cores; at 20 across to stay quick): uneven blocks. Round-off only: the sums
     # over neighbours run in another order.
     one = _steps(tmp_path, 1, "dam-break", 20, f"particle_spacing={spacing}")
     many = _steps(tmp_path, ranks, "dam-break", 20, f"particle_spacing={spacing}")
     _assert_same(one, many, 1e-12)
     owned, held, _ = many["counts"].T
-    assert owned.sum() == len(one["ident"]) and np.all(held > owned)  # Each rank holds a halo beside its slab
+    assert owned.sum() == len(one["ident"]) and np.all(held > owned)  # Each rank holds a halo beside its block
     assert owned.max() <= 1.1 * owned.mean()  # Balanced within 10 %
+
+
+@needs_petsc
+def test_four_ranks_take_blocks_cut_along_both_axes_and_keep_the_steps(tmp_path):
+    # Recursive bisection: the tank is first cut across its height (through the column, 0.1 m wide, where a cut
+    # across its width would run 0.2 m through it), the lower half then across its width. 4 ranks on 2 cores.
+    one = _steps(tmp_path, 1, "dam-break", 20, "particle_spacing=0.005")
+    many = _steps(tmp_path, 4, "dam-break", 20, "particle_spacing=0.005")
+    _assert_same(one, many, 1e-12)
+    cut = np.isfinite(many["low"]) | np.isfinite(many["high"])
+    assert cut[:, 0].any() and cut[:, 1].any()  # Blocks, not slabs
+    owned, held, _ = many["counts"].T
+    assert owned.max() <= 1.1 * owned.mean()
 
 
 @needs_petsc

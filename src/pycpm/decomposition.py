@@ -1,10 +1,12 @@
-"""The time step decomposed over MPI processes: slabs along x, a halo recomputed redundantly, one PETSc PPE.
+"""The time step decomposed over MPI processes: blocks by recursive bisection, a halo recomputed redundantly, one
+PETSc PPE.
 
-Each rank owns the particles of one slab of x (the cuts put equal particle counts in each slab,
-from a histogram summed over the ranks) and holds, besides them, every particle within
-``halo_width`` of its slab: the halo. It runs the serial :class:`~pycpm.physics.step.TimeStepper`
-on owned and halo particles together, so that no stage of the step needs another message, with
-three exceptions:
+Each rank owns the particles of one block (:func:`bisect`: the run's box cut in two, each part again, until
+there is a block per rank, each cut at equal shares of the particles, from histograms summed over the ranks,
+across the axis where it puts the fewest particles into the halo) and holds, besides them, every particle
+within ``halo_width`` of its block along every axis: the halo. It runs the serial
+:class:`~pycpm.physics.step.TimeStepper` on owned and halo particles together, so that no stage of the step
+needs another message, with three exceptions:
 
 - the PPE: each rank gives the rows of its owned unknowns, their columns numbered over all ranks,
   to one distributed PETSc system (:meth:`pycpm.linalg.petsc.PetscSolver.solve_rows`), and its
@@ -33,7 +35,7 @@ steps as in one process; and earlier where particles have moved by more than hal
 just after the last repartition). Such a
 repartition comes on a step where one process keeps the viscous operators:
 each particle's row of them goes with it, its neighbours renumbered as the new rows. A repartition
-places the cuts anew and sends each particle to its new owner (migration) and its halo copies to
+bisects anew and sends each particle to its new owner (migration) and its halo copies to
 their holders.
 
 Air: its pockets and the empty space around the particles are connected over the whole domain. The
@@ -43,7 +45,7 @@ rank's (one allreduce of the grid), and each rank labels it; the pocket graph of
 pairs), so that each rank finds the pockets and their period one process finds.
 
 Refused (:class:`NotDecomposable`): ``numerics.trapped_gas`` (its gas is carried from step to step by the
-grid's voids, not yet over ranks), and more processes than work (a slab narrower than r_e).
+grid's voids, not yet over ranks), and more processes than work (a block narrower than r_e).
 """
 
 import time
@@ -99,7 +101,7 @@ def mpi_world():
 
 
 class DecomposedTimeStepper(TimeStepper):
-    """A :class:`TimeStepper` on this rank's slab of ``particles`` and its halo, the PPE solved by the PETSc
+    """A :class:`TimeStepper` on this rank's block of ``particles`` and its halo, the PPE solved by the PETSc
     solver ``solver_name`` over all ranks of ``comm``.
 
     ``particles`` is the whole run's initial set, the same on every rank; the stepper keeps this rank's rows.
@@ -115,17 +117,17 @@ class DecomposedTimeStepper(TimeStepper):
         self.halo_width = HALO_HOPS * influence_radius(model.spacing) + MARGIN * model.spacing
         whole = particles.select(np.ones(len(particles), bool))
         whole.ident = np.arange(len(whole))
-        cuts = _cuts(whole.position[:, 0], comm.size)
-        mine = _slab_of(whole.position[:, 0], cuts) == comm.rank
-        _check_slabs(whole.position[:, 0], comm.size, influence_radius(model.spacing))
+        self.blocks = bisect(whole.position, comm.size, self.halo_width)
+        mine = self.blocks.owner(whole.position) == comm.rank
+        _check_blocks(whole.position, comm.size, self.halo_width, influence_radius(model.spacing))
         self.exchange_time = 0.0  # Seconds in halo exchanges (those of the PPE solve are in times.solver too)
         self.repartitions, self.repartition_time = 0, 0.0  # How many, and their seconds
-        local, _, self._owned_idents, self._sent, self._received = self._exchange(whole, mine, {}, cuts)
+        local, _, self._owned_idents, self._sent, self._received = self._exchange(whole, mine, {}, self.blocks)
         self._rows: _Rows | None = None
         super().__init__(model, local, walls, "superlu")
         self.solver = DecomposedSolver(self, solver_name)
         self._anchor = local.position.copy()  # Rows by increasing ident, as the exchange leaves them
-        self._settled = _imbalance(np.array(comm.allgather(len(self._owned_idents))))  # Just after the cuts
+        self._settled = _imbalance(np.array(comm.allgather(len(self._owned_idents))))  # Just after the bisection
 
     # What the serial stepper does, over all ranks ------------------------------------------------------
 
@@ -302,22 +304,17 @@ class DecomposedTimeStepper(TimeStepper):
     # Repartition -----------------------------------------------------------------------------------------
 
     def _repartition(self, keep_operators: bool) -> None:
-        """New cuts from the owned particles' positions; each owned particle sent to its new owner and its halo
+        """New blocks from the owned particles' positions; each owned particle sent to its new owner and its halo
         holders. The viscous operators go with their particles where ``keep_operators`` (a repartition between the
         reorders, which one process does not do), else are recomputed at the next step (as after a reorder)."""
         started = time.perf_counter()
         p, d = self.particles, self.diagnostics
         owned = self.owned
-        histogram_range = (
-            self.comm.allreduce(float(p.position[owned, 0].min(initial=np.inf)), op=_op("MIN")),
-            self.comm.allreduce(float(p.position[owned, 0].max(initial=-np.inf)), op=_op("MAX")),
-        )
-        counts = np.histogram(p.position[owned, 0], bins=BINS, range=histogram_range)[0]
-        cuts = _cuts_from_histogram(self.comm.allreduce(counts), histogram_range, self.comm.size)
+        self.blocks = bisect(p.position[owned], self.comm.size, self.halo_width, self._reduced)
         carried = {name: getattr(d, name) for name in DIAGNOSTIC_ARRAYS if len(getattr(d, name)) == len(p)}
         operators = self.owned_operators() if keep_operators else None
         local, extra, self._owned_idents, self._sent, self._received = self._exchange(
-            p, owned, carried, cuts, operators
+            p, owned, carried, self.blocks, operators
         )
         for name in DIAGNOSTIC_ARRAYS:
             setattr(d, name, extra.get(name, np.zeros(0, getattr(d, name).dtype)))
@@ -334,27 +331,25 @@ class DecomposedTimeStepper(TimeStepper):
         self.repartition_time += time.perf_counter() - started
 
     def _exchange(
-        self, particles: ParticleSet, owned: np.ndarray, carried: dict, cuts: np.ndarray, operators: dict | None = None
+        self, particles: ParticleSet, owned: np.ndarray, carried: dict, blocks: "Blocks", operators: dict | None = None
     ):
-        """Send every owned row to each rank whose slab, widened by the halo, holds it, with its ``operators`` row
+        """Send every owned row to each rank whose block, widened by the halo, holds it, with its ``operators`` row
         (:meth:`owned_operators`) if given. Returns this rank's new set (rows by increasing ident), the ``carried``
         arrays for it (and under "viscous" its operators' rows), its owned idents, and per rank the idents of the
         halo copies it sends that rank after each step and of those it receives from it."""
-        x, size = particles.position[:, 0], self.comm.size
-        bounds = np.concatenate([[-np.inf], cuts, [np.inf]])
-        owner = _slab_of(x, cuts)
+        position, size = particles.position, self.comm.size
+        owner = blocks.owner(position)
         owned_rows = np.flatnonzero(owned)
         outgoing = []
         for target in range(size):
-            near = owned & (x >= bounds[target] - self.halo_width) & (x < bounds[target + 1] + self.halo_width)
-            rows = np.flatnonzero(near)
+            rows = np.flatnonzero(owned & blocks.holds(target, position, self.halo_width))
             outgoing.append(_pack(particles, rows, carried, owner[rows] == target))
             if operators is not None:
                 outgoing[-1] |= _operator_rows(operators, np.searchsorted(owned_rows, rows))
         local, extra, mine, lost = _unpack(self.comm.alltoall(outgoing), particles)
         if self.comm.allreduce(lost):  # Every rank raises, or none
             raise RuntimeError("an owned dummy particle's wall particle is on no rank near it: the halo is too thin")
-        holder = _slab_of(local.position[:, 0], cuts)  # The new owner (the sender may be the old one)
+        holder = blocks.owner(local.position)  # The new owner (the sender may be the old one)
         received = [local.ident[(holder == owner_rank) & ~mine] for owner_rank in range(size)]
         sent = self.comm.alltoall(received)  # What each rank holds of this one's particles as halo copies
         keep = lambda lists: {rank: idents for rank, idents in enumerate(lists) if len(idents)}  # noqa: E731
@@ -440,42 +435,91 @@ def _op(name: str):
     return getattr(MPI, name)
 
 
-def _cuts(x: np.ndarray, size: int) -> np.ndarray:
-    """Cuts that put equal counts of ``x`` (all particles' x, known to every rank) in ``size`` slabs."""
-    span = (float(x.min()), float(x.max()))
-    return _cuts_from_histogram(np.histogram(x, bins=BINS, range=span)[0], span, size)
+class Blocks(NamedTuple):
+    """The ranks' blocks: rank r owns the points p with low[r] <= p < high[r] along every axis (the outer sides at
+    infinity), so that every point has one owner."""
+
+    low: np.ndarray  # (ranks, dim)
+    high: np.ndarray
+
+    def holds(self, rank: int, positions: np.ndarray, widened: float = 0.0) -> np.ndarray:
+        """Which ``positions`` lie in the block of ``rank``, widened by ``widened`` on every side."""
+        return np.all((positions >= self.low[rank] - widened) & (positions < self.high[rank] + widened), axis=1)
+
+    def owner(self, positions: np.ndarray) -> np.ndarray:
+        """The rank whose block holds each of ``positions``."""
+        owner = np.zeros(len(positions), np.int64)
+        for rank in range(1, len(self.low)):
+            owner[self.holds(rank, positions)] = rank
+        return owner
 
 
-def _slab_widths(x: np.ndarray, size: int) -> np.ndarray:
-    """The widths along x of the ``size`` slabs of :func:`_cuts`, the outer ones to the outermost particles."""
-    edges = np.concatenate([[x.min()], np.clip(_cuts(x, size), x.min(), x.max()), [x.max()]])
-    return np.diff(edges)
+def _alone(array: np.ndarray, op: str) -> np.ndarray:
+    return array
 
 
-def _check_slabs(x: np.ndarray, size: int, radius: float) -> None:
-    """Refuse (NotDecomposable) ``size`` slabs of which one is narrower than the influence radius: its rank would own
-    less than one particle's neighbourhood and hold mostly halo."""
-    widths = _slab_widths(x, size)
+def bisect(positions: np.ndarray, size: int, halo_width: float, reduce=_alone) -> Blocks:
+    """Blocks for ``size`` ranks by recursive bisection: a block of n ranks is cut in two, of n // 2 ranks and the
+    rest, at the bin edge (of BINS across its particles' extent) nearest to the same share of its particles,
+    across the axis whose cut has the fewest particles within ``halo_width`` of it (the halo it makes; ties: the
+    longest extent). ``positions``: the particles this rank counts; ``reduce(array, op)`` the array reduced
+    elementwise over the ranks (op "min", "max" or "sum"; by default one process's, unreduced). Every block of a
+    level is cut in one round of reductions."""
+    dim = positions.shape[1]
+    low, high = np.full((size, dim), -np.inf), np.full((size, dim), np.inf)
+    pending = [(0, size)]  # (first rank, ranks) of the blocks still to cut, each spanning low[first]..high[first]
+    while pending:
+        inside = [Blocks(low, high).holds(first, positions) for first, _ in pending]
+        least = np.array([positions[m].min(axis=0, initial=np.inf) for m in inside])
+        most = np.array([positions[m].max(axis=0, initial=-np.inf) for m in inside])
+        least, most = reduce(least, "min"), reduce(most, "max")
+        least, most = np.minimum(least, most), np.maximum(least, most)  # An empty block: one point at +-inf
+        finite = np.isfinite(least) & np.isfinite(most)
+        least, most = np.where(finite, least, 0.0), np.where(finite, most, 0.0)
+        counts = np.zeros((len(pending), dim, BINS))
+        for b, m in enumerate(inside):
+            for axis in range(dim):
+                counts[b, axis] = np.histogram(positions[m, axis], bins=BINS, range=(least[b, axis], most[b, axis]))[0]
+        counts = reduce(counts, "sum")
+        after = []
+        for b, (first, ranks) in enumerate(pending):
+            left = ranks // 2
+            options = []
+            for axis in range(dim):
+                edges = np.linspace(least[b, axis], most[b, axis], BINS + 1)
+                cumulative = np.concatenate([[0.0], np.cumsum(counts[b, axis])])
+                cut = edges[np.searchsorted(cumulative, cumulative[-1] * left / ranks)]
+                centres = 0.5 * (edges[1:] + edges[:-1])
+                halo = counts[b, axis][np.abs(centres - cut) <= halo_width].sum()
+                options.append((halo, -(most[b, axis] - least[b, axis]), axis, cut))
+            _, _, axis, cut = min(options)
+            high[first : first + left, axis] = cut
+            low[first + left : first + ranks, axis] = cut
+            after += [(first, left), (first + left, ranks - left)]
+        pending = [(first, ranks) for first, ranks in after if ranks > 1]
+    return Blocks(low, high)
+
+
+def _block_widths(positions: np.ndarray, size: int, halo_width: float) -> np.ndarray:
+    """Per rank of :func:`bisect`'s ``size`` blocks, its narrowest side within the particles' bounding box."""
+    blocks = bisect(positions, size, halo_width)
+    least, most = positions.min(axis=0), positions.max(axis=0)
+    sides = np.minimum(blocks.high, most) - np.maximum(blocks.low, least)
+    return sides.min(axis=1)
+
+
+def _check_blocks(positions: np.ndarray, size: int, halo_width: float, radius: float) -> None:
+    """Refuse (NotDecomposable) ``size`` blocks of which one is narrower than the influence radius: its rank would
+    own less than one particle's neighbourhood and hold mostly halo."""
+    widths = _block_widths(positions, size, halo_width)
     if widths.min() >= radius:
         return
-    most = next((n for n in range(size - 1, 1, -1) if _slab_widths(x, n).min() >= radius), 1)
+    most = next((n for n in range(size - 1, 1, -1) if _block_widths(positions, n, halo_width).min() >= radius), 1)
     raise NotDecomposable(
-        f"{size} processes are more than this case's work: the slab of rank {int(np.argmin(widths))} along x is "
-        f"{widths.min():.3g} m wide, narrower than the influence radius r_e = {radius:.3g} m; start at most {most} "
+        f"{size} processes are more than this case's work: the block of rank {int(np.argmin(widths))} is "
+        f"{widths.min():.3g} m across, narrower than the influence radius r_e = {radius:.3g} m; start at most {most} "
         "processes"
     )
-
-
-def _cuts_from_histogram(counts: np.ndarray, span: tuple[float, float], size: int) -> np.ndarray:
-    """The size - 1 cuts at the bin edges nearest to equal shares of the cumulative count."""
-    edges = np.linspace(span[0], span[1], len(counts) + 1)
-    cumulative = np.concatenate([[0], np.cumsum(counts)])
-    shares = cumulative[-1] * np.arange(1, size) / size
-    return edges[np.searchsorted(cumulative, shares)]
-
-
-def _slab_of(x: np.ndarray, cuts: np.ndarray) -> np.ndarray:
-    return np.searchsorted(cuts, x, side="right")
 
 
 def _pack(particles: ParticleSet, rows: np.ndarray, carried: dict, owned_there: np.ndarray) -> dict:

@@ -1,5 +1,5 @@
 """A run over MPI processes (``mpiexec -n N pycpm run``): rank 0 runs the one-process time loop on a gathered copy
-of the particles; every rank steps its own slab (:mod:`pycpm.decomposition`).
+of the particles; every rank steps its own block (:mod:`pycpm.decomposition`).
 
 Rank 0 runs :class:`~pycpm.simulation.Simulation` as one process does, with a :class:`GatheredStepper` as its
 stepper. Each call of the loop that changes the particles (a step, taking out fluid that left an open tank, putting
@@ -9,7 +9,7 @@ particles' state to rank 0, which then holds the whole run's particles, rows in 
 process would. The rest of the loop runs on rank 0 alone, on that copy: the time step's bounds, the checks after
 each step, probes, snapshots, checkpoints and the summary. So the output folder is a one-process run's, and a
 checkpoint written by any number of processes restarts on any number, one included. The cost of this: rank 0 holds
-the whole run's particle arrays beside its slab, and each step every particle's state travels to it.
+the whole run's particle arrays beside its block, and each step every particle's state travels to it.
 
 Stopping and failing:
 
@@ -100,8 +100,8 @@ def follow(case: Case, solver_name: str, comm) -> None:
 
 
 def _of_local(name: str, doc: str | None = None) -> property:
-    """A read-only attribute of :class:`GatheredStepper` that is its rank-0 slab stepper's ``name``."""
-    return property(lambda self: getattr(self.local, name), doc=doc or f"Rank 0's slab stepper's ``{name}``.")
+    """A read-only attribute of :class:`GatheredStepper` that is its rank-0 block stepper's ``name``."""
+    return property(lambda self: getattr(self.local, name), doc=doc or f"Rank 0's block stepper's ``{name}``.")
 
 
 class GatheredStepper:
@@ -118,12 +118,12 @@ class GatheredStepper:
         self.stop_requested: str | None = None  # A signal another rank received: the loop stops after the step
 
     def start(self) -> None:
-        """Every rank builds its slab's stepper from the whole run's particles."""
+        """Every rank builds its block's stepper from the whole run's particles."""
         self._command("start", self.particles)
 
     @property
     def local(self) -> DecomposedTimeStepper:
-        """Rank 0's own slab's stepper."""
+        """Rank 0's own block's stepper."""
         return self._rank.stepper
 
     model = _of_local("model")
@@ -227,7 +227,7 @@ class GatheredStepper:
 
 
 class _Rank:
-    """One rank's part of the run: its slab's stepper, how it carries out a command, what it reports to rank 0."""
+    """One rank's part of the run: its block's stepper, how it carries out a command, what it reports to rank 0."""
 
     def __init__(self, case: Case, solver_name: str, comm):
         self.case, self.solver_name, self.comm = case, solver_name, comm

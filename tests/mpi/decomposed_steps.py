@@ -3,7 +3,7 @@
 Usage: ``[mpiexec -n N] python decomposed_steps.py CASE STEPS OUT.npz [KEY=VALUE ...]``. Without
 mpiexec it runs the serial stepper. Both solve the PPE with petsc-mumps and take the stable step;
 rank 0 saves every particle's position, velocity and pressure by increasing number, the steps, and
-per rank the owned and held counts and the repartitions.
+per rank the owned and held counts and the repartitions, and over ranks the last blocks (``low``, ``high``).
 """
 
 import sys
@@ -44,4 +44,11 @@ counts = comm.gather((int(owned.sum()), len(p), getattr(stepper, "repartitions",
 if comm.rank == 0:
     joined = {key: np.concatenate([q[key] for q in pieces]) for key in piece}
     order = np.argsort(joined["ident"])
-    np.savez(out, dt=np.array(dts), counts=np.array(counts), **{key: value[order] for key, value in joined.items()})
+    blocks = {"low": stepper.blocks.low, "high": stepper.blocks.high} if comm.size > 1 else {}
+    np.savez(
+        out,
+        dt=np.array(dts),
+        counts=np.array(counts),
+        **blocks,
+        **{key: value[order] for key, value in joined.items()},
+    )
