@@ -106,15 +106,15 @@ def test_the_3d_dam_break_over_two_ranks(tmp_path):
     assert held.min() < len(one["ident"])  # A rank holds less than the whole tank
 
 
-#: The closed tank's air 7 cm deep, a closed void of 3 cm between it and the lid: the air and the void span every slab.
+#: The closed tank's air 7 cm deep, a closed void of 3 cm between it and the lid: the air and the void span every block.
 AIR_UNDER_A_VOID = ("time_step.fixed=none", "regions.1.box=[[0.0, 0.2], [0.4, 0.27]]")
 
 
 @needs_petsc
 @pytest.mark.parametrize("ranks", [2, 3])
 def test_air_under_a_closed_void_over_ranks_keeps_its_pocket_and_its_step(tmp_path, ranks):
-    # A slab's own grid would see the void run out of its box, call it open and the air's top vented (the step then
-    # 4.5 ms, 1e-4 m off in 10 steps); the pocket's graph cut at the slabs would not ring as one. The Courant step is
+    # A block's own grid would see the void run out of its box, call it open and the air's top vented (the step then
+    # 4.5 ms, 1e-4 m off in 10 steps); the pocket's graph cut at the blocks would not ring as one. The Courant step is
     # the pocket's (its period over 20: 3.1 ms), not the velocity's or the case's largest step.
     one = _steps(tmp_path, 1, "air-water-hydrostatic", 20, *AIR_UNDER_A_VOID)
     many = _steps(tmp_path, ranks, "air-water-hydrostatic", 20, *AIR_UNDER_A_VOID)

@@ -71,7 +71,7 @@ def serial(tmp_path_factory) -> Path:
 @pytest.mark.parametrize("ranks", [2, 3])
 def test_the_dam_break_over_processes_writes_the_one_process_probes(tmp_path, serial, ranks):
     # To t = 0.02 s (the first 20 steps; the steps land on the same probe times as the longer serial run's); 3 ranks:
-    # uneven slabs on this machine's 2 cores
+    # uneven blocks on this machine's 2 cores
     many = _run(tmp_path / "many", ranks, "dam-break", "--set", "end_time=0.02")
     assert many.returncode == 0, many.stderr[-3000:]
     _assert_probes_match(serial, tmp_path / "many", 1e-8, rows=21)
@@ -207,7 +207,7 @@ def test_a_checkpoint_before_the_first_step_goes_on_over_processes(tmp_path):
 
 @needs_petsc
 def test_more_processes_than_work_is_refused_before_the_run(tmp_path):
-    # The tank at 0.1 m spacing (51 particles): the middle slab of three is 0.2 m wide, r_e is 0.21 m
+    # The tank at 0.1 m spacing (51 particles): the first block of three is 0.2 m wide, r_e is 0.21 m
     run = _run(tmp_path / "run", 3, "hydrostatic", "--set", "particle_spacing=0.1")
     assert run.returncode == 2
     assert run.stderr.count("pycpm: error: key 'processes' = 3: 3 processes are more than this case's work") == 1
