@@ -129,6 +129,18 @@ def test_a_checkpoint_of_two_processes_goes_on_on_one_and_on_three(tmp_path, ser
 
 
 @needs_petsc
+def test_air_over_two_processes_goes_on_on_three_as_in_one(tmp_path):
+    # The air spring to t = 0.06 s (14 steps) in one process; over 2 to 0.03 s, then from its checkpoint over 3: the
+    # pocket found over the whole run at every step, its period (the step's bound) in the checkpoint
+    one = _run(tmp_path / "one", 1, "u-tube-air", "--set", "end_time=0.06")
+    first = _run(tmp_path / "first", 2, "u-tube-air", "--set", "end_time=0.03")
+    assert one.returncode == 0 and first.returncode == 0, first.stderr[-3000:]
+    second = _run(tmp_path / "second", 3, "u-tube-air", "--set", "end_time=0.06", "--restart", str(tmp_path / "first"))
+    assert second.returncode == 0, second.stderr[-3000:]
+    _assert_probes_match(tmp_path / "one", tmp_path / "second", 1e-8)
+
+
+@needs_petsc
 def test_taking_particles_out_over_processes_is_as_in_one(tmp_path):
     # The gathered stepper's remove (spray out of an open tank) on every rank, then six more steps
     script = Path(__file__).parent / "mpi" / "gathered_removal.py"
