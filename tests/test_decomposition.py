@@ -6,6 +6,7 @@ compares every particle. Skipped where petsc4py does not import, unless PYCPM_RE
 
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -13,7 +14,11 @@ import numpy as np
 import pytest
 from test_petsc import needs_petsc, mpiexec_command
 
-from pycpm.decomposition import _unbalanced
+from pycpm.case import load_case
+from pycpm.decomposition import _unbalanced, bisect
+from pycpm.generation.builder import build_particles
+from pycpm.particles import Kind
+from pycpm.physics import air
 
 SCRIPT = Path(__file__).parent / "mpi" / "decomposed_steps.py"
 
@@ -106,7 +111,7 @@ def test_the_3d_dam_break_over_two_ranks(tmp_path):
     assert held.min() < len(one["ident"])  # A rank holds less than the whole tank
 
 
-#: The closed tank's air 7 cm deep, a closed void of 3 cm between it and the lid: the air and the void span every block.
+#: The closed tank's air 7 cm deep, a closed void of 3 cm between it and the lid: the air and the void span the cuts.
 AIR_UNDER_A_VOID = ("time_step.fixed=none", "regions.1.box=[[0.0, 0.2], [0.4, 0.27]]")
 
 
@@ -129,6 +134,66 @@ def test_twenty_u_tube_air_steps_over_ranks_are_the_one_process_steps(tmp_path):
     one = _steps(tmp_path, 1, "u-tube-air", 20)
     many = _steps(tmp_path, 2, "u-tube-air", 20)
     _assert_same(one, many, 1e-10)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_bisection_gives_every_point_one_owner_at_shares_of_the_particles(dim):
+    points = np.random.default_rng(dim).random((20_000, dim)) * [1.0, 0.5, 0.3][:dim]
+    for size in range(1, 8):
+        blocks = bisect(points, size, halo_width=0.02)
+        inside = np.array([blocks.holds(rank, points) for rank in range(size)])
+        assert np.all(inside.sum(axis=0) == 1)
+        np.testing.assert_array_equal(blocks.owner(points), np.argmax(inside, axis=0))
+        owned = np.bincount(blocks.owner(points), minlength=size)
+        assert owned.max() <= 1.02 * owned.mean()  # n // 2 of n ranks take n // 2 / n of the points
+    one = bisect(points, 1, halo_width=0.02)
+    assert np.all(one.low == -np.inf) and np.all(one.high == np.inf)
+
+
+def test_blocks_of_fewer_particles_than_ranks_still_part_space():
+    # Three particles on a diagonal over 8 ranks: most blocks hold none, and each cut stays inside its block, so that
+    # every point of space (here a grid around and beyond the particles) has one owner
+    blocks = bisect(np.array([[5.0, 5.0], [6.0, 6.0], [7.0, 7.0]]), 8, halo_width=0.5)
+    grid = np.stack(np.meshgrid(np.linspace(-20, 20, 81), np.linspace(-20, 20, 81)), axis=-1).reshape(-1, 2)
+    inside = np.array([blocks.holds(rank, grid) for rank in range(8)])
+    assert np.all(inside.sum(axis=0) == 1)
+
+
+def test_the_empty_space_of_every_rank_is_the_one_process_space():
+    # Two ranks in threads, an allreduce between them: each holds its half of the particles along x and a halo of
+    # 0.1 m (far less than the 0.4 m wide closed void over the air). Each rank's rows border open space and closed
+    # voids as in one process; a rank's own grid would see the void run out at the edge of its halo and open it.
+    case = load_case("air-water-hydrostatic", ["regions.1.box=[[0.0, 0.2], [0.4, 0.27]]"]).case
+    particles = build_particles(case)
+    position, fluid = particles.position, particles.kind == Kind.FLUID
+    whole = air.open_space(position, case.particle_spacing)
+    assert whole.closed.any() and not whole.vented[fluid].any()  # Only the walls' outer layers face the outside
+    barrier, shared = threading.Barrier(2), [None, None]
+
+    def rank(me: int, found: list) -> None:
+        def reduce(array, op):
+            shared[me] = array
+            barrier.wait()
+            result = (np.minimum if op == "min" else np.maximum)(shared[0], shared[1])
+            barrier.wait()
+            return result
+
+        owned = (position[:, 0] < 0.2) if me == 0 else (position[:, 0] >= 0.2)
+        held = owned | (np.abs(position[:, 0] - 0.2) < 0.1)
+        space = air.open_space(position[held], case.particle_spacing, reduce, owned[held])
+        alone = air.open_space(position[held], case.particle_spacing)
+        found[me] = (owned, space, alone, owned[held], (owned & fluid)[held])
+
+    found = [None, None]
+    threads = [threading.Thread(target=rank, args=(me, found)) for me in (0, 1)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for owned, space, alone, mine, my_fluid in found:
+        np.testing.assert_array_equal(space.vented[mine], whole.vented[owned])
+        np.testing.assert_array_equal(space.ambient[mine], whole.ambient[owned])
+        assert alone.vented[my_fluid].any()  # Its own grid: the void open at the halo's edge, the air's top vented
 
 
 def test_a_repartition_comes_early_for_a_move_of_half_the_margin_or_an_imbalance():

@@ -6,14 +6,15 @@ there is a block per rank, each cut at equal shares of the particles, from histo
 across the axis where it puts the fewest particles into the halo) and holds, besides them, every particle
 within ``halo_width`` of its block along every axis: the halo. It runs the serial
 :class:`~pycpm.physics.step.TimeStepper` on owned and halo particles together, so that no stage of the step
-needs another message, with three exceptions:
+needs another message, with four exceptions:
 
 - the PPE: each rank gives the rows of its owned unknowns, their columns numbered over all ranks,
   to one distributed PETSc system (:meth:`pycpm.linalg.petsc.PetscSolver.solve_rows`), and its
   halo's unknowns take their owners' solution;
 - the largest fluid speed of the shifting (Lind et al. 2012), and the time step's bound, are taken
   over all ranks;
-- after each step the halo particles take their owners' state.
+- after each step the halo particles take their owners' state;
+- with air, whether any rank holds air, the grid of the empty space and the air's pocket graph (below).
 
 What an owned particle computes in a step depends only on particles within a few influence radii,
 one per stage of the step that reads a neighbour's result of an earlier stage (the predictor's
@@ -88,8 +89,8 @@ class _Rows(NamedTuple):
 
 
 class NotDecomposable(ValueError):
-    """A run that cannot be decomposed over these processes (air, or more processes than work): the message says
-    why."""
+    """A run that cannot be decomposed over these processes (``numerics.trapped_gas``, or more processes than work):
+    the message says why."""
 
 
 def mpi_world():
@@ -119,7 +120,7 @@ class DecomposedTimeStepper(TimeStepper):
         whole.ident = np.arange(len(whole))
         self.blocks = bisect(whole.position, comm.size, self.halo_width)
         mine = self.blocks.owner(whole.position) == comm.rank
-        _check_blocks(whole.position, comm.size, self.halo_width, influence_radius(model.spacing))
+        _check_blocks(whole.position, self.blocks, self.halo_width, influence_radius(model.spacing))
         self.exchange_time = 0.0  # Seconds in halo exchanges (those of the PPE solve are in times.solver too)
         self.repartitions, self.repartition_time = 0, 0.0  # How many, and their seconds
         local, _, self._owned_idents, self._sent, self._received = self._exchange(whole, mine, {}, self.blocks)
@@ -160,7 +161,7 @@ class DecomposedTimeStepper(TimeStepper):
         return air.open_space(positions, self.model.spacing, self._reduced, self.owned)
 
     def _reduced(self, array: np.ndarray, op: str) -> np.ndarray:
-        """``array`` reduced elementwise over the ranks (``op`` "min" or "max")."""
+        """``array`` reduced elementwise over the ranks (``op`` "min", "max" or "sum")."""
         whole = np.empty_like(array)
         self.comm.Allreduce(np.ascontiguousarray(array), whole, op=_op(op.upper()))
         return whole
@@ -429,7 +430,7 @@ def _imbalance(owned: np.ndarray) -> float:
 
 
 def _op(name: str):
-    """The MPI reduction ``name`` (MIN, MAX) of mpi4py, imported where a run is decomposed."""
+    """The MPI reduction ``name`` (MIN, MAX, SUM, LOR) of mpi4py, imported where a run is decomposed."""
     from mpi4py import MPI
 
     return getattr(MPI, name)
@@ -460,22 +461,21 @@ def _alone(array: np.ndarray, op: str) -> np.ndarray:
 
 def bisect(positions: np.ndarray, size: int, halo_width: float, reduce=_alone) -> Blocks:
     """Blocks for ``size`` ranks by recursive bisection: a block of n ranks is cut in two, of n // 2 ranks and the
-    rest, at the bin edge (of BINS across its particles' extent) nearest to the same share of its particles,
+    rest, at the bin edge (of BINS across its particles' extent) nearest to the share n // 2 / n of its particles,
     across the axis whose cut has the fewest particles within ``halo_width`` of it (the halo it makes; ties: the
     longest extent). ``positions``: the particles this rank counts; ``reduce(array, op)`` the array reduced
     elementwise over the ranks (op "min", "max" or "sum"; by default one process's, unreduced). Every block of a
     level is cut in one round of reductions."""
     dim = positions.shape[1]
     low, high = np.full((size, dim), -np.inf), np.full((size, dim), np.inf)
-    pending = [(0, size)]  # (first rank, ranks) of the blocks still to cut, each spanning low[first]..high[first]
+    pending = [(0, size)] if size > 1 else []  # (first rank, ranks) of the blocks to cut: low[first]..high[first]
     while pending:
         inside = [Blocks(low, high).holds(first, positions) for first, _ in pending]
         least = np.array([positions[m].min(axis=0, initial=np.inf) for m in inside])
         most = np.array([positions[m].max(axis=0, initial=-np.inf) for m in inside])
         least, most = reduce(least, "min"), reduce(most, "max")
-        least, most = np.minimum(least, most), np.maximum(least, most)  # An empty block: one point at +-inf
-        finite = np.isfinite(least) & np.isfinite(most)
-        least, most = np.where(finite, least, 0.0), np.where(finite, most, 0.0)
+        empty = ~(least <= most)  # No particle in the block: its cut is clipped into the block below
+        least, most = np.where(empty, 0.0, least), np.where(empty, 0.0, most)
         counts = np.zeros((len(pending), dim, BINS))
         for b, m in enumerate(inside):
             for axis in range(dim):
@@ -488,7 +488,10 @@ def bisect(positions: np.ndarray, size: int, halo_width: float, reduce=_alone) -
             for axis in range(dim):
                 edges = np.linspace(least[b, axis], most[b, axis], BINS + 1)
                 cumulative = np.concatenate([[0.0], np.cumsum(counts[b, axis])])
-                cut = edges[np.searchsorted(cumulative, cumulative[-1] * left / ranks)]
+                share = cumulative[-1] * left / ranks
+                past = min(int(np.searchsorted(cumulative, share)), BINS)  # The first edge at or past the share
+                nearest = past - 1 if past > 0 and share - cumulative[past - 1] < cumulative[past] - share else past
+                cut = float(np.clip(edges[nearest], low[first, axis], high[first, axis]))  # Inside the block
                 centres = 0.5 * (edges[1:] + edges[:-1])
                 halo = counts[b, axis][np.abs(centres - cut) <= halo_width].sum()
                 options.append((halo, -(most[b, axis] - least[b, axis]), axis, cut))
@@ -500,21 +503,24 @@ def bisect(positions: np.ndarray, size: int, halo_width: float, reduce=_alone) -
     return Blocks(low, high)
 
 
-def _block_widths(positions: np.ndarray, size: int, halo_width: float) -> np.ndarray:
-    """Per rank of :func:`bisect`'s ``size`` blocks, its narrowest side within the particles' bounding box."""
-    blocks = bisect(positions, size, halo_width)
+def _block_widths(positions: np.ndarray, blocks: Blocks) -> np.ndarray:
+    """Per block, its narrowest side within the particles' bounding box along the axes it is cut on (infinite where
+    it is cut on none)."""
     least, most = positions.min(axis=0), positions.max(axis=0)
     sides = np.minimum(blocks.high, most) - np.maximum(blocks.low, least)
-    return sides.min(axis=1)
+    cut = np.isfinite(blocks.low) | np.isfinite(blocks.high)
+    return np.where(cut, sides, np.inf).min(axis=1)
 
 
-def _check_blocks(positions: np.ndarray, size: int, halo_width: float, radius: float) -> None:
-    """Refuse (NotDecomposable) ``size`` blocks of which one is narrower than the influence radius: its rank would
-    own less than one particle's neighbourhood and hold mostly halo."""
-    widths = _block_widths(positions, size, halo_width)
+def _check_blocks(positions: np.ndarray, blocks: Blocks, halo_width: float, radius: float) -> None:
+    """Refuse (NotDecomposable) ``blocks`` of which one is narrower than the influence radius: its rank would own
+    less than one particle's neighbourhood and hold mostly halo."""
+    size = len(blocks.low)
+    widths = _block_widths(positions, blocks)
     if widths.min() >= radius:
         return
-    most = next((n for n in range(size - 1, 1, -1) if _block_widths(positions, n, halo_width).min() >= radius), 1)
+    fits = lambda n: _block_widths(positions, bisect(positions, n, halo_width)).min() >= radius  # noqa: E731
+    most = next((n for n in range(size - 1, 1, -1) if fits(n)), 1)
     raise NotDecomposable(
         f"{size} processes are more than this case's work: the block of rank {int(np.argmin(widths))} is "
         f"{widths.min():.3g} m across, narrower than the influence radius r_e = {radius:.3g} m; start at most {most} "

@@ -186,7 +186,7 @@ def open_space(
     top = np.floor((marked.max(axis=0, initial=-np.inf) - low) / cell)
     shape = tuple(reduce(top, "max").astype(np.int64) + pad + 1)
     occupied = np.zeros(shape, np.uint8)
-    occupied[tuple(np.floor((marked - low) / cell).astype(np.int64).T)] = 1
+    occupied[tuple((index if marks is None else index[marks]).T)] = 1
     occupied = reduce(occupied, "max").astype(bool)
     occupied = ndimage.maximum_filter(occupied, size=2 * OCCUPIED_REACH + 1)
     labels, _ = ndimage.label(~occupied)
@@ -262,8 +262,7 @@ def pocket_graph(neighbours: NeighbourList, phases: Phases, vented: np.ndarray, 
     slots = np.arange(counts.sum()) + np.repeat(neighbours.offsets[rows] - (np.cumsum(counts) - counts), counts)
     first, second = np.repeat(np.arange(rows.size), counts), local[neighbours.indices[slots]]
     pairs = second >= 0  # Both air
-    interface = phases.layer[rows] == 0.5 if rows.size else np.zeros(0, bool)
-    return PocketGraph(rows, interface, gamma_p[rows], vented[rows], first[pairs], second[pairs])
+    return PocketGraph(rows, phases.layer[rows] == 0.5, gamma_p[rows], vented[rows], first[pairs], second[pairs])
 
 
 def pocket_period(graph: PocketGraph, spacing: float, liquid_density: float, column: float) -> float:

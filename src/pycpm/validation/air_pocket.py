@@ -145,6 +145,7 @@ class Measured(NamedTuple):
     peak_time: float
     time: np.ndarray  # The probe times and the pocket's pressure over p_atm (P_A1)
     pocket: np.ndarray
+    probes: dict  # Every probe's series, by name
 
 
 def measure(out: Path) -> Measured:
@@ -158,7 +159,7 @@ def measure(out: Path) -> Measured:
     first = int(np.argmax(pocket >= 0.5 * pocket[peak]))
     after = (t >= t[first]) & (t <= t[first] + RINGING)
     frequency = dominant_frequency(t[after], pocket[after], 3 * excitation(case)) if after.sum() > 16 else float("nan")
-    return Measured(frequency, float(t[first]), float(pocket[peak]), float(t[peak]), t, pocket)
+    return Measured(frequency, float(t[first]), float(pocket[peak]), float(t[peak]), t, pocket, probes)
 
 
 def run(resolution: str, out: Path) -> Validation:
@@ -172,7 +173,7 @@ def run(resolution: str, out: Path) -> Validation:
     started = time.perf_counter()
     summary = Simulation(case, out).run(progress=False)
     m = measure(out)
-    frequency, t, pocket, probes = m.frequency, m.time, m.pocket, read_probes(out)
+    frequency, t, pocket, probes = m.frequency, m.time, m.pocket, m.probes
     checks = [
         Check("simulated time / end time - 1", summary.simulated_time / case.end_time - 1.0, 1e-9, "", "completed"),
         Check(
