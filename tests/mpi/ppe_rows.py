@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse
 from mpi4py import MPI
 
-from pycpm.linalg import get_solver
+from pycpm.linalg import available_solvers, get_solver
 
 system = np.load(sys.argv[1])
 matrix = scipy.sparse.csr_matrix((system["data"], system["indices"], system["indptr"]), shape=tuple(system["shape"]))
@@ -20,7 +20,7 @@ comm = MPI.COMM_WORLD
 blocks = np.array_split(np.arange(matrix.shape[0]), comm.size)
 first, last = blocks[comm.rank][0], blocks[comm.rank][-1] + 1
 results = {}
-for name in ("petsc-hypre", "petsc-gamg", "petsc-mumps"):
+for name in [name for name in available_solvers() if name.startswith("petsc-")]:
     solver = get_solver(name)
     x = solver.solve_rows(matrix[first:last], rhs[first:last], first)
     pieces = comm.gather(x, root=0)
