@@ -37,6 +37,11 @@ def _steps(tmp_path: Path, ranks: int, case: str, steps: int, *overrides: str) -
     return dict(np.load(out))
 
 
+def _both(tmp_path: Path, ranks: int, case: str, steps: int, *overrides: str) -> tuple[dict, dict]:
+    """The steps of ``case`` in one process and over ``ranks``."""
+    return _steps(tmp_path, 1, case, steps, *overrides), _steps(tmp_path, ranks, case, steps, *overrides)
+
+
 #: Least scales of the comparison (m, m/s, Pa): water at rest has round-off velocities only.
 FLOOR = {"position": 0.0, "velocity": 0.1, "pressure": 0.0}
 
@@ -54,8 +59,7 @@ def _assert_same(one: dict, many: dict, tolerance: float) -> None:
 def test_twenty_dam_break_steps_over_ranks_are_the_one_process_steps(tmp_path, ranks, spacing):
     # 3 ranks (more than this machine's cores; at 20 across to stay quick): uneven blocks. Round-off only: the sums
     # over neighbours run in another order.
-    one = _steps(tmp_path, 1, "dam-break", 20, f"particle_spacing={spacing}")
-    many = _steps(tmp_path, ranks, "dam-break", 20, f"particle_spacing={spacing}")
+    one, many = _both(tmp_path, ranks, "dam-break", 20, f"particle_spacing={spacing}")
     _assert_same(one, many, 1e-12)
     owned, held, _ = many["counts"].T
     assert owned.sum() == len(one["ident"]) and np.all(held > owned)  # Each rank holds a halo beside its block
@@ -66,8 +70,7 @@ def test_twenty_dam_break_steps_over_ranks_are_the_one_process_steps(tmp_path, r
 def test_four_ranks_take_blocks_cut_along_both_axes_and_keep_the_steps(tmp_path):
     # Recursive bisection: the tank is first cut across its height (through the column, 0.1 m wide, where a cut
     # across its width would run 0.2 m through it), the lower half then across its width. 4 ranks on 2 cores.
-    one = _steps(tmp_path, 1, "dam-break", 20, "particle_spacing=0.005")
-    many = _steps(tmp_path, 4, "dam-break", 20, "particle_spacing=0.005")
+    one, many = _both(tmp_path, 4, "dam-break", 20, "particle_spacing=0.005")
     _assert_same(one, many, 1e-12)
     cut = np.isfinite(many["low"]) | np.isfinite(many["high"])
     assert cut[:, 0].any() and cut[:, 1].any()  # Blocks, not slabs
@@ -79,8 +82,7 @@ def test_four_ranks_take_blocks_cut_along_both_axes_and_keep_the_steps(tmp_path)
 def test_repartitions_migrate_particles_and_keep_the_steps(tmp_path):
     # Repartitions every 10 steps, on the steps where the one-process stepper reorders: particles change rank as
     # the column collapses, and the steps stay the one-process steps.
-    one = _steps(tmp_path, 1, "dam-break", 45, "numerics.reorder_interval=10")
-    many = _steps(tmp_path, 2, "dam-break", 45, "numerics.reorder_interval=10")
+    one, many = _both(tmp_path, 2, "dam-break", 45, "numerics.reorder_interval=10")
     _assert_same(one, many, 1e-12)
 
 
@@ -89,23 +91,20 @@ def test_a_repartition_between_reorders_carries_the_viscous_operators(tmp_path):
     # No reorder after the first step: the repartitions come where particles have moved by half the margin, and the
     # viscous operators go with their particles (one process keeps them on those steps). Recomputed there, the
     # steps differed from one process's by 1e-7 m in the front within ten steps.
-    one = _steps(tmp_path, 1, "dam-break", 60, "numerics.reorder_interval=1000")
-    many = _steps(tmp_path, 2, "dam-break", 60, "numerics.reorder_interval=1000")
+    one, many = _both(tmp_path, 2, "dam-break", 60, "numerics.reorder_interval=1000")
     assert np.all(many["counts"][:, 2] >= 1)
     _assert_same(one, many, 1e-12)
 
 
 @needs_petsc
 def test_the_hydrostatic_tank_over_two_ranks_is_exact_as_in_one(tmp_path):
-    one = _steps(tmp_path, 1, "hydrostatic", 30)
-    many = _steps(tmp_path, 2, "hydrostatic", 30)
+    one, many = _both(tmp_path, 2, "hydrostatic", 30)
     _assert_same(one, many, 1e-12)
 
 
 @needs_petsc
 def test_the_3d_dam_break_over_two_ranks(tmp_path):
-    one = _steps(tmp_path, 1, "dam-break-3d", 10)
-    many = _steps(tmp_path, 2, "dam-break-3d", 10)
+    one, many = _both(tmp_path, 2, "dam-break-3d", 10)
     _assert_same(one, many, 1e-12)
     owned, held, _ = many["counts"].T
     assert held.min() < len(one["ident"])  # A rank holds less than the whole tank
@@ -121,8 +120,7 @@ def test_air_under_a_closed_void_over_ranks_keeps_its_pocket_and_its_step(tmp_pa
     # A block's own grid would see the void run out of its box, call it open and the air's top vented (the step then
     # 4.5 ms, 1e-4 m off in 10 steps); the pocket's graph cut at the blocks would not ring as one. The Courant step is
     # the pocket's (its period over 20: 3.1 ms), not the velocity's or the case's largest step.
-    one = _steps(tmp_path, 1, "air-water-hydrostatic", 20, *AIR_UNDER_A_VOID)
-    many = _steps(tmp_path, ranks, "air-water-hydrostatic", 20, *AIR_UNDER_A_VOID)
+    one, many = _both(tmp_path, ranks, "air-water-hydrostatic", 20, *AIR_UNDER_A_VOID)
     assert 3.0e-3 < one["dt"][0] < 3.3e-3
     _assert_same(one, many, 1e-12)
 
@@ -131,8 +129,7 @@ def test_air_under_a_closed_void_over_ranks_keeps_its_pocket_and_its_step(tmp_pa
 def test_twenty_u_tube_air_steps_over_ranks_are_the_one_process_steps(tmp_path):
     # The air spring's pocket in the closed leg, the open leg's water at p_atm, the channel between: the stiff air
     # rows carry round-off a little further than the dam break's (5e-12 of the velocity over 20 steps).
-    one = _steps(tmp_path, 1, "u-tube-air", 20)
-    many = _steps(tmp_path, 2, "u-tube-air", 20)
+    one, many = _both(tmp_path, 2, "u-tube-air", 20)
     _assert_same(one, many, 1e-10)
 
 
