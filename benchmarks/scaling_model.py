@@ -5,10 +5,14 @@ ONE.json and TWO.json are the JSON lines that ``benchmarks/bench_decomposition.p
 over 2 (the same case), RUN/summary.json a ``pycpm run`` over 2 processes (for the cost of rank 0's copy).
 Prints the fitted constants and a Markdown table; with ``--figure`` draws the projected seconds a step.
 
-The model of one step on P processes of a square (2D) or cubic (3D) tank of N particles, slabs along x:
+The model of one step on P processes of a square (2D) or cubic (3D) tank of N particles, in blocks of
+recursive bisection (``pycpm.decomposition.bisect``):
 
-- the rest of the step: ``c`` seconds per particle held, N / P owned plus the halo, 2 h n^(d-1)
-  particles (h = 5 r_e / L0 + 4 spacings each side, n = N^(1/d) particles along an edge); ``c`` from the
+- the blocks: ceil(log2 P) cuts, taken in turn across the axes (on a square or a cube each cut halves
+  the longest side), so that a block's side i is n / 2^k_i particles (n = N^(1/d) along an edge, k_i its
+  axis's cuts); its halo the box h wider (h = 5 r_e / L0 + 4 spacings) on each side that has a
+  neighbour (one side where its axis is cut once, both where more), less the block;
+- the rest of the step: ``c`` seconds per particle held, N / P owned plus the halo; ``c`` from the
   measured step over 2 processes less its solve and halo exchanges, per particle held;
 - the solve: ``s`` seconds per owned unknown (fitted over 2 processes, where it includes hypre's set-up
   and its exchanges), plus ``k`` allreduces a solve each costing the latency times log2(P);
@@ -53,11 +57,20 @@ def fit(one: dict, two: dict, run: dict) -> dict:
     }
 
 
-def project(constants: dict, particles: float, processes: int, dim: int, latency: float, bandwidth: float) -> dict:
-    """Seconds a step by term for ``particles`` over ``processes``."""
+def block_halo(particles: float, processes: int, dim: int) -> float:
+    """The halo of a block of the bisection of a square or cube of ``particles`` into ``processes`` (docstring)."""
     h = HALO_HOPS * influence_radius(1.0) + MARGIN
     edge = particles ** (1.0 / dim)
-    halo = 2 * h * edge ** (dim - 1) if processes > 1 else 0.0
+    cuts = math.ceil(math.log2(processes)) if processes > 1 else 0
+    per_axis = [cuts // dim + (1 if axis < cuts % dim else 0) for axis in range(dim)]
+    sides = [edge / 2**k for k in per_axis]
+    widened = [side + min(k, 2) * h for side, k in zip(sides, per_axis)]
+    return math.prod(widened) - math.prod(sides)
+
+
+def project(constants: dict, particles: float, processes: int, dim: int, latency: float, bandwidth: float) -> dict:
+    """Seconds a step by term for ``particles`` over ``processes``."""
+    halo = block_halo(particles, processes, dim)
     held = particles / processes + halo
     state = STATE_BYTES[dim]
     terms = {
@@ -110,7 +123,7 @@ def main() -> None:
             axes.loglog(ranks, model[0]["step"] / ranks, "g" + style, alpha=0.5, label=f"{particles:.0e}: ideal")
         axes.set_xlabel("processes")
         axes.set_ylabel("seconds a step")
-        axes.set_title(f"{args.dimensions}D dam break over slabs: model fitted to 1 and 2 processes")
+        axes.set_title(f"{args.dimensions}D dam break in blocks: model fitted to 1 and 2 processes")
         axes.grid(True, which="both", alpha=0.3)
         axes.legend(fontsize=7)
         figure.tight_layout()
