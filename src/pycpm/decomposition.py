@@ -438,21 +438,38 @@ def _op(name: str):
 
 class Blocks(NamedTuple):
     """The ranks' blocks: rank r owns the points p with low[r] <= p < high[r] along every axis (the outer sides at
-    infinity), so that every point has one owner."""
+    infinity), so that every point has one owner; ``levels``: the bisection's cuts, level by level, each a
+    (first rank, ranks, ranks on the low side, axis, cut) row per block cut at that level."""
 
     low: np.ndarray  # (ranks, dim)
     high: np.ndarray
+    levels: tuple
 
     def holds(self, rank: int, positions: np.ndarray, widened: float = 0.0) -> np.ndarray:
         """Which ``positions`` lie in the block of ``rank``, widened by ``widened`` on every side."""
         return np.all((positions >= self.low[rank] - widened) & (positions < self.high[rank] + widened), axis=1)
 
     def owner(self, positions: np.ndarray) -> np.ndarray:
-        """The rank whose block holds each of ``positions``."""
-        owner = np.zeros(len(positions), np.int64)
-        for rank in range(1, len(self.low)):
-            owner[self.holds(rank, positions)] = rank
-        return owner
+        """The rank whose block holds each of ``positions``: down the bisection's cuts, one pass a level."""
+        first, ranks = np.zeros(len(positions), np.int64), np.full(len(positions), len(self.low))
+        for level in self.levels:
+            first, ranks = _descend(level, len(self.low), positions, first, ranks)
+        return first
+
+
+def _descend(level: np.ndarray, size: int, positions: np.ndarray, first: np.ndarray, ranks: np.ndarray):
+    """Each point's block (its first rank and rank count) after the cuts of ``level`` (rows of :class:`Blocks`)."""
+    cut_here = np.zeros(size, bool)
+    left, axis, cut = np.zeros(size, np.int64), np.zeros(size, np.int64), np.zeros(size)
+    starts = level[:, 0].astype(np.int64)
+    cut_here[starts], left[starts], axis[starts], cut[starts] = True, level[:, 2], level[:, 3], level[:, 4]
+    rows = np.flatnonzero(cut_here[first] & (ranks > 1))
+    block, total = first[rows], ranks[rows]
+    high_side = positions[rows, axis[block]] >= cut[block]
+    first, ranks = first.copy(), ranks.copy()
+    first[rows] = np.where(high_side, block + left[block], block)
+    ranks[rows] = np.where(high_side, total - left[block], left[block])
+    return first, ranks
 
 
 def _alone(array: np.ndarray, op: str) -> np.ndarray:
@@ -465,42 +482,54 @@ def bisect(positions: np.ndarray, size: int, halo_width: float, reduce=_alone) -
     across the axis whose cut has the fewest particles within ``halo_width`` of it (the halo it makes; ties: the
     longest extent). ``positions``: the particles this rank counts; ``reduce(array, op)`` the array reduced
     elementwise over the ranks (op "min", "max" or "sum"; by default one process's, unreduced). Every block of a
-    level is cut in one round of reductions."""
-    dim = positions.shape[1]
+    level is cut in one round of reductions; each point is followed down the cuts, so a level costs one pass over
+    the points."""
+    n, dim = positions.shape
     low, high = np.full((size, dim), -np.inf), np.full((size, dim), np.inf)
+    first, ranks = np.zeros(n, np.int64), np.full(n, size)  # Each point's block
     pending = [(0, size)] if size > 1 else []  # (first rank, ranks) of the blocks to cut: low[first]..high[first]
+    levels = []
     while pending:
-        inside = [Blocks(low, high).holds(first, positions) for first, _ in pending]
-        least = np.array([positions[m].min(axis=0, initial=np.inf) for m in inside])
-        most = np.array([positions[m].max(axis=0, initial=-np.inf) for m in inside])
+        slot = np.full(size, -1)
+        slot[[f for f, _ in pending]] = np.arange(len(pending))
+        rows = np.flatnonzero(slot[first] >= 0)
+        block = slot[first[rows]]
+        least, most = np.full((len(pending), dim), np.inf), np.full((len(pending), dim), -np.inf)
+        np.minimum.at(least, block, positions[rows])
+        np.maximum.at(most, block, positions[rows])
         least, most = reduce(least, "min"), reduce(most, "max")
         empty = ~(least <= most)  # No particle in the block: its cut is clipped into the block below
         least, most = np.where(empty, 0.0, least), np.where(empty, 0.0, most)
         counts = np.zeros((len(pending), dim, BINS))
-        for b, m in enumerate(inside):
-            for axis in range(dim):
-                counts[b, axis] = np.histogram(positions[m, axis], bins=BINS, range=(least[b, axis], most[b, axis]))[0]
+        for axis in range(dim):
+            width = most[block, axis] - least[block, axis]
+            where = (positions[rows, axis] - least[block, axis]) / np.where(width > 0, width, 1.0)
+            bins = np.clip((where * BINS).astype(np.int64), 0, BINS - 1)
+            counts[:, axis] = np.bincount(block * BINS + bins, minlength=len(pending) * BINS).reshape(-1, BINS)
         counts = reduce(counts, "sum")
-        after = []
-        for b, (first, ranks) in enumerate(pending):
-            left = ranks // 2
+        level, after = [], []
+        for b, (start, count) in enumerate(pending):
+            left = count // 2
             options = []
             for axis in range(dim):
                 edges = np.linspace(least[b, axis], most[b, axis], BINS + 1)
                 cumulative = np.concatenate([[0.0], np.cumsum(counts[b, axis])])
-                share = cumulative[-1] * left / ranks
+                share = cumulative[-1] * left / count
                 past = min(int(np.searchsorted(cumulative, share)), BINS)  # The first edge at or past the share
                 nearest = past - 1 if past > 0 and share - cumulative[past - 1] < cumulative[past] - share else past
-                cut = float(np.clip(edges[nearest], low[first, axis], high[first, axis]))  # Inside the block
+                cut = float(np.clip(edges[nearest], low[start, axis], high[start, axis]))  # Inside the block
                 centres = 0.5 * (edges[1:] + edges[:-1])
                 halo = counts[b, axis][np.abs(centres - cut) <= halo_width].sum()
                 options.append((halo, -(most[b, axis] - least[b, axis]), axis, cut))
             _, _, axis, cut = min(options)
-            high[first : first + left, axis] = cut
-            low[first + left : first + ranks, axis] = cut
-            after += [(first, left), (first + left, ranks - left)]
-        pending = [(first, ranks) for first, ranks in after if ranks > 1]
-    return Blocks(low, high)
+            high[start : start + left, axis] = cut
+            low[start + left : start + count, axis] = cut
+            level.append((start, count, left, axis, cut))
+            after += [(start, left), (start + left, count - left)]
+        levels.append(np.array(level, dtype=np.float64))
+        first, ranks = _descend(levels[-1], size, positions, first, ranks)
+        pending = [(start, count) for start, count in after if count > 1]
+    return Blocks(low, high, tuple(levels))
 
 
 def _block_widths(positions: np.ndarray, blocks: Blocks) -> np.ndarray:
