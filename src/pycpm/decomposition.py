@@ -338,15 +338,15 @@ class DecomposedTimeStepper(TimeStepper):
         (:meth:`owned_operators`) if given. Returns this rank's new set (rows by increasing ident), the ``carried``
         arrays for it (and under "viscous" its operators' rows), its owned idents, and per rank the idents of the
         halo copies it sends that rank after each step and of those it receives from it."""
-        position, size = particles.position, self.comm.size
+        owned_rows = np.flatnonzero(owned)  # Only they are sent: a pass over them a target, not over every row
+        position, size = particles.position[owned_rows], self.comm.size
         owner = blocks.owner(position)
-        owned_rows = np.flatnonzero(owned)
         outgoing = []
         for target in range(size):
-            rows = np.flatnonzero(owned & blocks.holds(target, position, self.halo_width))
-            outgoing.append(_pack(particles, rows, carried, owner[rows] == target))
+            near = np.flatnonzero(blocks.holds(target, position, self.halo_width))
+            outgoing.append(_pack(particles, owned_rows[near], carried, owner[near] == target))
             if operators is not None:
-                outgoing[-1] |= _operator_rows(operators, np.searchsorted(owned_rows, rows))
+                outgoing[-1] |= _operator_rows(operators, near)
         local, extra, mine, lost = _unpack(self.comm.alltoall(outgoing), particles)
         if self.comm.allreduce(lost):  # Every rank raises, or none
             raise RuntimeError("an owned dummy particle's wall particle is on no rank near it: the halo is too thin")
