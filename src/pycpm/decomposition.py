@@ -169,7 +169,7 @@ class DecomposedTimeStepper(TimeStepper):
     def _whole_pockets(self, graph: air.PocketGraph) -> air.PocketGraph:
         """The pocket graph over all ranks, on every rank: each rank's owned air particles as nodes, with the pairs
         that have an owned end (every pair has one on some rank; a pair of two halo particles may be wrong at the
-        halo's edge), numbered by increasing ident."""
+        halo's edge), numbered by increasing ident, the pairs in increasing first node."""
         ident, owned = self.particles.ident[graph.rows], self.owned[graph.rows]
         kept = owned[graph.first] | owned[graph.second]
         piece = (
@@ -186,7 +186,8 @@ class DecomposedTimeStepper(TimeStepper):
         order = np.argsort(nodes)
         nodes, interface, gamma_p, vented = nodes[order], interface[order], gamma_p[order], vented[order]
         first, second = np.searchsorted(nodes, first), np.searchsorted(nodes, second)
-        return air.PocketGraph(nodes, interface, gamma_p, vented, first, second)
+        by_first = np.argsort(first, kind="stable")  # The pairs as the graph's rows
+        return air.PocketGraph(nodes, interface, gamma_p, vented, first[by_first], second[by_first])
 
     def _totals(self, values: np.ndarray) -> np.ndarray:
         return self.comm.allreduce(values)

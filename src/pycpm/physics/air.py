@@ -243,7 +243,7 @@ class PocketGraph:
     """The air particles as nodes (``rows``: their rows; gathered over processes, their idents) with what
     :func:`pocket_period` sums over a pocket: ``interface`` (in the interface's first layer), ``gamma_p`` (gamma p,
     p absolute) and ``vented`` (borders open space); ``first`` and ``second``: the pairs of air particles in each
-    other's support, as node numbers."""
+    other's support, as node numbers, in increasing ``first``."""
 
     rows: np.ndarray
     interface: np.ndarray
@@ -280,8 +280,9 @@ def pocket_period(graph: PocketGraph, spacing: float, liquid_density: float, col
     nodes = graph.interface.size
     if nodes == 0 or column <= 0.0:
         return math.inf
-    edges = (np.ones(graph.first.size), (graph.first, graph.second))
-    _, label = csgraph.connected_components(sparse.csr_matrix(edges, shape=(nodes, nodes)), directed=False)
+    starts = np.concatenate([[0], np.cumsum(np.bincount(graph.first, minlength=nodes))])  # CSR rows as they come
+    graph_matrix = sparse.csr_matrix((np.ones(graph.first.size), graph.second, starts), shape=(nodes, nodes))
+    _, label = csgraph.connected_components(graph_matrix, directed=False)
     count = np.bincount(label)
     interface = np.bincount(label, graph.interface)
     stiffness = np.bincount(label, graph.gamma_p) / count

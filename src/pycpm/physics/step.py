@@ -273,7 +273,7 @@ class TimeStepper:
         neighbours = find_neighbours(positions, self.radius)
         surface = detect_free_surface(positions, neighbours, p.kind, p.normal, model.spacing)
         gamma, compressible = model.per_fluid("gamma"), model.per_fluid("compressible").astype(bool)
-        air_anywhere = self._anywhere(bool(np.any(compressible[p.fluid] & fluid)))
+        air_anywhere = self.has_air and self._anywhere(bool(np.any(compressible[p.fluid] & fluid)))
         phases = air.phases(
             positions, neighbours, p, compressible, gamma, model.atmospheric_pressure, model.spacing, air_anywhere
         )
