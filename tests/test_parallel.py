@@ -13,7 +13,8 @@ _HUGE_PAGES = Path("/sys/kernel/mm/transparent_hugepage/enabled")
 HUGE_PAGES_ALWAYS = _HUGE_PAGES.exists() and "[always]" in _HUGE_PAGES.read_text()
 
 #: Page faults a dam-break step (5624 particles) takes after ten steps, the heap kept
-#: (``on``) or glibc's default in place (``off``: keep_freed_memory made a no-op).
+#: (``on``) or glibc's default in place (``off``: keep_freed_memory made a no-op): the median of
+#: twenty steps, since a step that reaches a new high-water mark of the heap faults in its new pages.
 FAULTS_PER_STEP = """
 import resource, sys
 import pycpm.physics.step as step
@@ -26,10 +27,12 @@ from pycpm.stepping import stepper_for
 stepper = stepper_for(case, build_particles(case), "superlu")
 for _ in range(10):
     stepper.step(stepper.stable_time_step())
-before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-for _ in range(5):
+counts = []
+for _ in range(20):
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     stepper.step(stepper.stable_time_step())
-print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 5)
+    counts.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+print(sorted(counts)[len(counts) // 2])
 """
 
 
@@ -43,8 +46,7 @@ def faults(script: str, mode: str) -> float:
 
 @pytest.mark.skipif(not GLIBC, reason="glibc's heap settings")
 def test_a_step_reuses_the_memory_the_last_step_freed():
-    # Measured: 13 page faults a step with the heap kept against 1200 without. After only three
-    # steps the kept heap was still growing (180 to 380 faults a step, against 1300 to 1400).
+    # A kept heap faults only at a new high-water mark; glibc's default maps fresh pages every step.
     kept, default = faults(FAULTS_PER_STEP, "on"), faults(FAULTS_PER_STEP, "off")
     assert kept < 0.1 * default, (kept, default)
 
