@@ -174,13 +174,14 @@ def test_fixed_step_beyond_eq13_warns(tmp_path, capsys):
 
 
 def test_a_fixed_step_warns_again_each_time_it_exceeds_the_stable_step_twice_as_far(tmp_path):
-    # The collapsing column speeds up under a fixed 3 ms step at L0 = 0.01 m: CFL 0.21 at t = 0.04 s, 0.42 at 0.09 s.
+    # The collapsing column speeds up under a fixed 3 ms step at L0 = 0.01 m: past the case's CFL 0.2 near t = 0.04 s
+    # (the warning gives it to two digits), twice that near 0.08 s.
     out = tmp_path / "run"
     overrides = ["particle_spacing=0.01", "time_step.max=none", "time_step.fixed=0.003", "end_time=0.15"]
     assert main(["run", "dam-break", "--out", str(out), *sum([["--set", o] for o in overrides], [])]) == 0
     warned = [w for w in json.loads((out / "summary.json").read_text())["warnings"] if w.startswith("time_step.fixed")]
     cfl = [float(w.rsplit("CFL number there is ", 1)[1]) for w in warned]
-    assert len(cfl) == 2 and 0.2 < cfl[0] < 0.25 and cfl[1] >= 2 * cfl[0]
+    assert len(cfl) == 2 and 0.2 <= cfl[0] < 0.25 and cfl[1] >= 2 * cfl[0]
     assert "times the stable step (last warned: " in warned[1]
 
 
