@@ -55,11 +55,13 @@ def _assert_same(one: dict, many: dict, tolerance: float) -> None:
 
 
 @needs_petsc
-@pytest.mark.parametrize("ranks, spacing", [(2, "0.0025"), (3, "0.005")])
-def test_twenty_dam_break_steps_over_ranks_are_the_one_process_steps(tmp_path, ranks, spacing):
+@pytest.mark.parametrize("ranks, spacing, band", [(2, "0.0025", "0.0"), (3, "0.005", "0.0"), (2, "0.005", "0.1")])
+def test_twenty_dam_break_steps_over_ranks_are_the_one_process_steps(tmp_path, ranks, spacing, band):
     # 3 ranks (more than this machine's cores; at 20 across to stay quick): uneven blocks. Round-off only: the sums
-    # over neighbours run in another order.
-    one, many = _both(tmp_path, ranks, "dam-break", 20, f"particle_spacing={spacing}")
+    # over neighbours run in another order. The third runs the band viscosity, which the case leaves off.
+    one, many = _both(
+        tmp_path, ranks, "dam-break", 20, f"particle_spacing={spacing}", f"numerics.surface_viscosity={band}"
+    )
     _assert_same(one, many, 1e-12)
     owned, held, _ = many["counts"].T
     assert owned.sum() == len(one["ident"]) and np.all(held > owned)  # Each rank holds a halo beside its block

@@ -37,8 +37,14 @@ def _fail_solve(*args, **kwargs):
 
 
 # The fit-fallback class on a real flow: the column's surge at L0 = 0.02 m has at most 22 % of its fluid
-# interior with a first-order fit (the default limit is 40 %), 2 % by t = 0.15 s; a limit of 1 % is crossed.
-FIT_LIMIT = ["end_time=0.3", "numerics.max_unfitted_fraction=0.01"]
+# interior with a first-order fit (the default limit is 40 %), 2 % by t = 0.15 s; a limit of 1 % is crossed
+# (measured with the default band numerics, which it keeps).
+FIT_LIMIT = [
+    "end_time=0.3",
+    "numerics.max_unfitted_fraction=0.01",
+    "numerics.surface_shifting=false",
+    "numerics.surface_viscosity=0.1",
+]
 
 
 @pytest.mark.parametrize(

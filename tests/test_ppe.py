@@ -138,12 +138,13 @@ def test_compressible_rows_converge():
 def test_mean_rows_are_balanced_without_changing_the_solution(monkeypatch):
     # Wall rows (shares summing to one, unit diagonal) scaled to the fluid rows' couplings to them.
     # On this 3213-unknown dam-break system (L0 = 0.0025 m, 60 steps of 1 ms) a classical-AMG
-    # V-cycle reduced the residual by 0.865 per cycle unbalanced and by 0.39 balanced.
+    # V-cycle reduced the residual by 0.865 per cycle unbalanced and by 0.39 balanced (the default band numerics).
     import pyamg
 
     calls, assemble = [], ppe.assemble
     monkeypatch.setattr(ppe, "assemble", lambda *args: calls.append(args) or assemble(*args))
-    case = load_case("dam-break", ["particle_spacing=0.0025"]).case
+    band = ["numerics.surface_shifting=false", "numerics.surface_viscosity=0.1"]
+    case = load_case("dam-break", ["particle_spacing=0.0025", *band]).case
     stepper = stepper_for(case, build_particles(case), "superlu")
     for _ in range(60):
         stepper.step(0.001)
@@ -203,8 +204,10 @@ def test_amg_tolerance_holds_the_impact_pressure():
     # The dam break's surge hitting the far wall (the first step, from t = 0.2 s, whose pressure exceeds three
     # times the column's hydrostatic head): that step's system solved by AMG-BiCGStab from the previous
     # pressure, as in a run, agrees with SuperLU's to 0.1 % of the largest pressure (measured: 2x10^-5).
-    # Without the blended surface rows and with the one-step divergence removal: the sharpest impact system.
-    case = load_case("dam-break", ["particle_spacing=0.004", "numerics.divergence_relaxation=0"]).case
+    # Without the blended surface rows and with the one-step divergence removal: the sharpest impact system
+    # (and the default band numerics, which the figure above was measured with).
+    band = ["numerics.surface_shifting=false", "numerics.surface_viscosity=0.1"]
+    case = load_case("dam-break", ["particle_spacing=0.004", "numerics.divergence_relaxation=0", *band]).case
     case = case.model_copy(update={"numerics": case.numerics.model_copy(update={"surface_blend": None})})
     stepper = stepper_for(case, build_particles(case), "superlu")
     impact = 3 * case.fluids["water"].density * 9.81 * 0.2  # The impact, not the hydrostatics

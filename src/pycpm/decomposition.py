@@ -20,9 +20,10 @@ What an owned particle computes in a step depends only on particles within a few
 one per stage of the step that reads a neighbour's result of an earlier stage (the predictor's
 viscous term, r*, the free surface, wet walls and the surface band, the Taylor fit, the PPE rows'
 neighbours' roles, the pressure gradient, the corrector's neighbour terms, shifting and the wall
-clearance), each reaching less than r_e. On the dam break over 2 ranks, 20 steps (``MARGIN`` added):
-a halo of 1.9 r_e leaves owned velocities 2e-5 off, 2.9 r_e 7e-11, 3.9 r_e round-off (1e-15);
-``HALO_HOPS`` = 5 radii are taken. Owned particles therefore step as they do in one process (to
+clearance), each reaching less than r_e. On the dam break over 2 ranks, 20 steps (``MARGIN`` added,
+the default band numerics): a halo of 1.9 r_e leaves owned velocities 2e-5 off, 2.9 r_e 7e-11, 3.9 r_e
+round-off (1e-15); ``HALO_HOPS`` = 5 radii are taken (the tests hold the case's own numerics, the band
+shifted along the surface, to 1e-12 with them). Owned particles therefore step as they do in one process (to
 round-off: the sums run in another order); the halo's outer particles do not, and take their
 owners' state after each step. The stepper's diagnostics by particle (``surface``, ``wet``, ...) are
 this rank's rows', halo included; its totals (``unknowns``, ``density_error``, ``unfitted_fraction``)
