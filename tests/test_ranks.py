@@ -93,8 +93,13 @@ def test_the_dam_break_over_processes_writes_the_one_process_probes(tmp_path, se
     found = read_snapshot(tmp_path / "many" / "snapshots" / "particles_000002.pvtu")
     expected = read_snapshot(serial / "snapshots" / "particles_000002.vtu")
     assert [len(read_snapshot(piece)["points"]) for piece in pieces] == [p["owned_particles"] for p in processes]
-    order = lambda points: points[np.lexsort(points.T)]  # noqa: E731  (the pieces hold the rows by rank)
-    np.testing.assert_allclose(order(found["points"]), order(expected["points"]), rtol=0, atol=1e-9)
+    rows, one_rows = np.lexsort(found["points"].T), np.lexsort(expected["points"].T)  # The pieces hold rows by rank
+    np.testing.assert_allclose(found["points"][rows], expected["points"][one_rows], rtol=0, atol=1e-9)
+    assert found.keys() == expected.keys()
+    cells = ("points", "connectivity", "offsets", "types")  # The pieces' own vertex cells, numbered in each
+    for name in expected.keys() - set(cells):  # Each rank's piece holds its particles' state as one process has it
+        scale = np.abs(expected[name]).max()
+        np.testing.assert_allclose(found[name][rows], expected[name][one_rows], rtol=0, atol=1e-7 * scale, err_msg=name)
 
 
 @needs_petsc

@@ -99,8 +99,12 @@ class SnapshotOutput(Observer):
 
     def observe(self, simulation) -> None:
         if _due(simulation.time, self._plan.next_snapshot):
-            pieces = getattr(simulation.stepper, "pieces", None)  # Over MPI processes: each one's rows (pycpm.ranks)
-            self.writer.write(simulation.particles, simulation.time, pieces)
+            processes = getattr(simulation.stepper, "processes", 1)  # Over MPI processes: pycpm.ranks
+            if processes > 1:
+                write = simulation.stepper.write_pieces
+                self.writer.write_parallel(simulation.particles, simulation.time, processes, write)
+            else:
+                self.writer.write(simulation.particles, simulation.time)
             self._plan.next_snapshot += self._interval
 
 

@@ -7,8 +7,10 @@ a checkpoint back) is broadcast as a command to the other ranks, and every rank 
 :class:`~pycpm.decomposition.DecomposedTimeStepper` (:func:`follow`). After it, every rank sends its owned
 particles' state to rank 0, which then holds the whole run's particles, rows in the order of their numbers, as one
 process would. The rest of the loop runs on rank 0 alone, on that copy: the time step's bounds, the checks after
-each step, probes, snapshots, checkpoints and the summary. So the output folder is a one-process run's, and a
-checkpoint written by any number of processes restarts on any number, one included. The cost of this: rank 0 holds
+each step, probes, checkpoints and the summary; of a snapshot, rank 0 writes the parallel file and the index, and
+every rank writes its own particles as its piece (a ``snapshot`` command). So the output folder is a one-process
+run's (its snapshots a ``.pvtu`` of pieces), and a checkpoint written by any number of processes restarts on any
+number, one included. The cost of this: rank 0 holds
 the whole run's particle arrays beside its block, and each step every particle's state travels to it.
 
 Stopping and failing:
@@ -35,6 +37,7 @@ import numpy as np
 from pycpm.case import CaseError
 from pycpm.case.schema import Case
 from pycpm.decomposition import DecomposedTimeStepper, NotDecomposable
+from pycpm.io.vtk import write_piece
 from pycpm.linalg import SolverError
 from pycpm.motion import MovingWalls
 from pycpm.neighbours import NeighbourList
@@ -178,6 +181,15 @@ class GatheredStepper:
         p = self.particles
         self._command("restore", (p.position, p.velocity, p.normal, arrays, values))
 
+    @property
+    def processes(self) -> int:
+        """The number of processes the run is over."""
+        return self._rank.comm.size
+
+    def write_pieces(self, folder: Path) -> None:
+        """Every rank writes its owned particles as ``folder/rank_K.vtu`` (a snapshot's pieces)."""
+        self._command("snapshot", str(folder))
+
     def per_process(self) -> list[dict]:
         """Each rank's particles (owned, held), repartitions and seconds (:meth:`_Rank.figures`)."""
         if self.in_command:  # Interrupted inside a command: the other ranks cannot answer
@@ -194,7 +206,7 @@ class GatheredStepper:
             self.in_command = False  # Every rank met it in the same collective call: they wait for the next command
             raise
         self.in_command = False
-        if name in ("figures", "operators"):
+        if name in ("figures", "operators", "snapshot"):
             return pieces
         if leaving is not None:
             self.particles.remove(leaving)
@@ -205,8 +217,8 @@ class GatheredStepper:
         :attr:`stop_requested` (the time loop stops after this step, as for its own)."""
         p, d = self.particles, self.local.diagnostics
         arrays = {name: np.zeros(len(p), getattr(d, name).dtype) for name in DIAGNOSTIC_ARRAYS}
-        self.pieces = [np.searchsorted(p.ident, piece["ident"]) for piece in pieces]  # Each rank's rows
-        for piece, rows in zip(pieces, self.pieces):
+        for piece in pieces:
+            rows = np.searchsorted(p.ident, piece["ident"])  # This rank's rows
             for name in _GATHERED:
                 getattr(p, name)[rows] = piece[name]
             for name in DIAGNOSTIC_ARRAYS:
@@ -248,9 +260,14 @@ class _Rank:
             self.stepper.remove(np.isin(self.stepper.particles.ident, argument))
         elif name == "restore":
             self._restore(*argument)
+        elif name == "snapshot":
+            piece = Path(argument) / f"rank_{self.comm.rank}"
+            write_piece(piece, self.stepper.particles, self.stepper.owned, self.case.atmospheric_pressure)
         started = time.perf_counter()
         self.comm.Barrier()
         waited = time.perf_counter()
+        if name == "snapshot":  # Every piece is on disk: nothing to gather
+            return None
         if name == "figures":
             return self.comm.gather(self.figures(), root=ROOT)
         if name == "operators":

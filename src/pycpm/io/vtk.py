@@ -14,7 +14,8 @@ from pycpm.particles import ParticleSet
 
 class SnapshotWriter:
     """Writes ``particles_NNNNNN.vtu`` files (or, for a run over MPI processes, ``particles_NNNNNN.pvtu`` of one
-    piece per process in ``particles_NNNNNN/``) and keeps ``particles.pvd`` listing them."""
+    piece per process in ``particles_NNNNNN/``, each piece written by its process) and keeps ``particles.pvd``
+    listing them."""
 
     def __init__(self, directory: Path, atmospheric_pressure: float, written: list | None = None):
         """``written``: the (file, time) entries of a run being continued, whose numbering goes on."""
@@ -23,19 +24,25 @@ class SnapshotWriter:
         self.atmospheric_pressure = atmospheric_pressure
         self.written: list[tuple[str, float]] = list(written or [])
 
-    def write(self, particles: ParticleSet, time: float, pieces: list[np.ndarray] | None = None) -> Path:
-        """The snapshot of ``particles`` at ``time``; with ``pieces`` (rows of ``particles``, one array per MPI
-        process) a parallel file of one piece each, which ParaView reads as one data set."""
+    def write(self, particles: ParticleSet, time: float) -> Path:
+        """The snapshot of ``particles`` at ``time``, one ``.vtu``."""
         name = f"particles_{len(self.written):06d}"
-        self._clear_other_kind(name, parallel=pieces is not None)
-        if pieces is None:
-            final = self._piece(self.directory / name, particles, slice(None))
-        else:
-            (self.directory / name).mkdir(exist_ok=True)
-            sources = [
-                self._piece(self.directory / name / f"rank_{k}", particles, rows) for k, rows in enumerate(pieces)
-            ]
-            final = self._parallel(name, [f"{name}/{source.name}" for source in sources], particles)
+        self._clear_other_kind(name, parallel=False)
+        final = write_piece(self.directory / name, particles, slice(None), self.atmospheric_pressure)
+        return self._listed(final, time)
+
+    def write_parallel(self, particles: ParticleSet, time: float, processes: int, write_pieces) -> Path:
+        """The snapshot at ``time`` of a run over ``processes`` MPI processes: ``write_pieces(folder)`` has each
+        process write its own particles as ``folder/rank_K.vtu`` (:func:`write_piece`), and a parallel file over
+        those pieces, which ParaView reads as one data set, lists them (its arrays named as ``particles``')."""
+        name = f"particles_{len(self.written):06d}"
+        self._clear_other_kind(name, parallel=True)
+        (self.directory / name).mkdir(exist_ok=True)
+        write_pieces(self.directory / name)
+        final = self._parallel(name, [f"{name}/rank_{k}.vtu" for k in range(processes)], particles)
+        return self._listed(final, time)
+
+    def _listed(self, final: Path, time: float) -> Path:
         self.written.append((final.name, time))
         self._write_index()
         return final
@@ -47,14 +54,6 @@ class SnapshotWriter:
         else:
             (self.directory / f"{name}.pvtu").unlink(missing_ok=True)
             shutil.rmtree(self.directory / name, ignore_errors=True)
-
-    def _piece(self, path: Path, particles: ParticleSet, rows) -> Path:
-        temporary = path.with_name(f".{path.name}.tmp")
-        pointsToVTK(
-            str(temporary), *_points(particles, rows), data=_point_data(particles, rows, self.atmospheric_pressure)
-        )
-        os.replace(f"{temporary}.vtu", f"{path}.vtu")
-        return path.with_suffix(".vtu")
 
     def _parallel(self, name: str, sources: list[str], particles: ParticleSet) -> Path:
         """``name.pvtu`` over the pieces ``sources`` (paths relative to it)."""
@@ -84,6 +83,14 @@ class SnapshotWriter:
             group.addFile(filepath=str((self.directory / name).resolve()), sim_time=time)
         group.save()
         os.replace(f"{temporary}.pvd", self.directory / "particles.pvd")
+
+
+def write_piece(path: Path, particles: ParticleSet, rows, atmospheric_pressure: float) -> Path:
+    """The particles ``rows`` as ``path.vtu`` (written beside it, then moved into place)."""
+    temporary = path.with_name(f".{path.name}.tmp")
+    pointsToVTK(str(temporary), *_points(particles, rows), data=_point_data(particles, rows, atmospheric_pressure))
+    os.replace(f"{temporary}.vtu", f"{path}.vtu")
+    return path.with_suffix(".vtu")
 
 
 def _vector(values: np.ndarray) -> tuple:
