@@ -185,6 +185,25 @@ def test_auto_picks_by_size():
     assert solver.residual_limit == 1e-8
 
 
+@pytest.mark.parametrize("failure", ["wrong", "raises"])
+def test_auto_solves_again_directly_where_amg_fails(failure, monkeypatch):
+    # A system that AMG leaves unsolved (a wrong answer, or an error) is not the end of the run: the direct
+    # solver takes it, the solver counts it, and the registry checks the direct solver's residual.
+    from pycpm.linalg.solvers import Amg
+
+    def fail(self, matrix, rhs, initial_guess=None, limits=None):
+        if failure == "raises":
+            raise ArithmeticError("breakdown")
+        return np.zeros_like(rhs)
+
+    monkeypatch.setattr(Amg, "solve", fail)
+    solver = get_solver("auto")
+    large = scipy.sparse.diags([-1.0, 4.0, -1.0], [-1, 0, 1], shape=(5_000, 5_000), format="csr")
+    x = solve(solver, large, np.ones(5_000))
+    assert solver.fallbacks == 1 and solver.residual_limit == 1e-8
+    assert np.linalg.norm(large @ x - 1.0) / np.sqrt(5_000) < 1e-8
+
+
 def test_amg_tolerance_leaves_the_flow_unchanged():
     # 40 steps of the collapsing dam break with AMG-BiCGStab (relative tolerance 1e-5) and
     # with the direct SuperLU: the pressures agree to 0.1 % of the largest.

@@ -43,6 +43,7 @@ class Schedule:
     pocket_limited: int = 0  # Steps whose length an air pocket's natural period set (Simulation._time_step)
     trapped_steps: int = 0  # Steps with a trapped void (Simulation._count_trapped_gas)
     trapped_gauge: tuple | None = None  # Least and largest gauge pressure of a trapped void over those steps [Pa]
+    cavitation_steps: int = 0  # Steps in which liquid was raised to its vapour pressure (Simulation._count_cavitation)
     fixed_step_ratio: float = 0.0  # Largest time_step.fixed / stable step warned of (Simulation._check_fixed_step)
 
 

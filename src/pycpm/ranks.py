@@ -231,6 +231,7 @@ class GatheredStepper:
             density_error=d.density_error,
             unfitted_fraction=d.unfitted_fraction,
             pocket_period=d.pocket_period,
+            cavitating=d.cavitating,
         )
         received = [(rank, piece["signal"]) for rank, piece in enumerate(pieces) if piece["signal"]]
         if received and self.stop_requested is None:

@@ -56,6 +56,7 @@ class RunSummary:
     pocket_limited_steps: int  # Steps whose length an air pocket's natural period set (Simulation._time_step)
     trapped_gas_steps: int  # Steps with a closed void holding its gas (Simulation._count_trapped_gas)
     trapped_gas_gauge: list | None  # The least and largest gauge pressure of such a void over those steps [Pa]
+    cavitation_steps: int  # Steps in which liquid was raised to its vapour pressure (Simulation._count_cavitation)
     warnings: list = field(default_factory=list)
     probes: dict = field(default_factory=dict)  # Each pressure probe's peak, its time and impulse (probes.csv)
     processes: list = field(default_factory=list)  # Over MPI processes: each one's particles and seconds (pycpm.ranks)
@@ -148,13 +149,14 @@ class Simulation:
             pocket_limited_steps=plan.pocket_limited,
             trapped_gas_steps=plan.trapped_steps,
             trapped_gas_gauge=None if plan.trapped_gauge is None else list(plan.trapped_gauge),
+            cavitation_steps=plan.cavitation_steps,
             solver=self.stepper.solver.name,
             time_solver_s=self.stepper.times.solver,
             time_other_s=self.stepper.times.other,
             peak_memory_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
             max_density_error=plan.max_density_error,
             max_unfitted_fraction=plan.max_unfitted_fraction,
-            warnings=self.warnings + self._removal_warnings(),
+            warnings=self.warnings + self._removal_warnings() + self._fallback_warnings(),
             probes=self._pressure_peaks(),
             processes=getattr(self.stepper, "per_process", list)(),
         )
@@ -187,6 +189,21 @@ class Simulation:
         plan.max_density_error = max(plan.max_density_error, diagnostics.density_error)
         plan.max_unfitted_fraction = max(plan.max_unfitted_fraction, diagnostics.unfitted_fraction)
         self._count_trapped_gas(diagnostics.trapped_gauge)
+        self._count_cavitation(diagnostics.cavitating)
+
+    def _count_cavitation(self, particles: int) -> None:
+        """Count a step in which the solve's floor raised liquid to its vapour pressure; say so at the first."""
+        if not particles:
+            return
+        plan = self.schedule
+        plan.cavitation_steps += 1
+        if plan.cavitation_steps == 1:
+            print(
+                f"pycpm: note: at t = {self.time:.4g} s the pressure of {particles} liquid particles fell below their "
+                "vapour pressure and was raised to it (cavitation); the steps with such particles are counted in "
+                "summary.json",
+                file=sys.stderr,
+            )
 
     def _count_trapped_gas(self, gauge: tuple[float, float] | None) -> None:
         """Count a step with a trapped void (physics.trapped_gas) and its pressures; say so at the first."""
@@ -329,6 +346,16 @@ class Simulation:
             self.schedule.vented += int(out.sum())
             self.stepper.remove(out)
 
+    def _fallback_warnings(self) -> list[str]:
+        """The run's note on the systems that the ``auto`` solver's AMG failed on (linalg.solvers.Auto), if any."""
+        fallbacks = getattr(self.stepper.solver, "fallbacks", 0)
+        if not fallbacks:
+            return []
+        return [
+            f"AMG failed on {fallbacks} pressure systems of this run (since its start or restart); "
+            "the direct solver took them"
+        ]
+
     def _removal_warnings(self) -> list[str]:
         """The run's note on fluid taken out of it (:meth:`_leave`), if any."""
         plan = self.schedule
@@ -352,12 +379,12 @@ class Simulation:
                     f"(step {self.stepper.steps}); try a smaller time_step.cfl"
                 )
         vacuum = fluid & (p.pressure <= 0.0)
-        if vacuum.any():  # Below -p_atm of gauge: a cavity (water unclamped, or air)
+        if vacuum.any():  # Air only: a liquid's pressure is kept at or above its vapour pressure
             where = p.position[np.flatnonzero(vacuum)[0]]
             raise SimulationFailure(
                 f"{vacuum.sum()} fluid particles reached zero absolute pressure at t = {self.time:.6g} s "
-                f"(one at {np.round(where, 4).tolist()}): a cavity the model cannot represent; "
-                "try a smaller time step or a gentler excitation"
+                f"(one at {np.round(where, 4).tolist()}): a vacuum the model cannot represent (air expanded into it; "
+                "a liquid cavitates at its vapour pressure first); try a smaller time step or a gentler excitation"
             )
         low, high = self._domain_bounds()
         outside = fluid & np.any((p.position < low) | (p.position > high), axis=1)

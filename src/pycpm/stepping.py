@@ -30,7 +30,8 @@ def model_of(case: Case, particles: ParticleSet) -> Model:
     order), numerics (an ``auto`` divergence relaxation resolved from the liquid's height), Eq. (13), the
     liquid's height."""
     fluids = tuple(
-        FluidModel(f.density, f.viscosity, f.compressible, f.gamma, f.sound_speed) for f in case.fluids.values()
+        FluidModel(f.density, f.viscosity, f.compressible, f.gamma, f.sound_speed, f.vapour_pressure)
+        for f in case.fluids.values()
     )
     chosen = {f.name: getattr(case.numerics, f.name) for f in fields(Numerics)}
     height = liquid_height(case, particles)

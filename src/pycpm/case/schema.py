@@ -39,6 +39,12 @@ class Fluid(_Strict):
         description="Artificial sound speed c [m/s] of a slightly compressible liquid (PPE rows of Eq. 21's form "
         "with rho c^2 for gamma p); unset: incompressible",
     )
+    vapour_pressure: float = Field(
+        2339.0,
+        gt=0.0,
+        description="Liquid: the absolute pressure [Pa] at which it cavitates; the pressure solve's values below it "
+        "are raised to it (water at 20 C: 2339 Pa); unused when compressible",
+    )
 
 
 class Region(_Strict):

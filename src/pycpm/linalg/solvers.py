@@ -22,7 +22,7 @@
 import numpy as np
 import scipy.sparse.linalg
 
-from pycpm.linalg.registry import RESIDUAL_TOLERANCE, SolverUnavailable, register
+from pycpm.linalg.registry import RESIDUAL_TOLERANCE, SolverUnavailable, register, relative_residual
 
 
 def _tolerances(own: float, limits, columns: int) -> list[float]:
@@ -166,7 +166,8 @@ class Auto:
     between 2.7x10^3 and 6x10^3 unknowns in 2D and by 910 in 3D, whose rows (about 30 entries
     against 13 in 2D) fill in far more when factorised (docs/performance.md: the third run, and 3D).
     A system with more than ``WIDE_ROW`` entries per row therefore goes to AMG from ``AMG_FROM_WIDE``
-    unknowns.
+    unknowns. A system on which AMG fails or misses its residual limit is solved again by the direct solver
+    (counted in ``fallbacks``), so that one hard system of a violent impact does not end the run.
     """
 
     name = "auto"
@@ -180,6 +181,7 @@ class Auto:
             self._direct = SuperLU()
         self._iterative = None
         self._last = self._direct
+        self.fallbacks = 0  # Systems that AMG failed on and the direct solver took
         self.name = f"auto ({self._direct.name} below {self.AMG_FROM} unknowns, {self.AMG_FROM_WIDE} in 3D; amg above)"
 
     @property
@@ -195,4 +197,13 @@ class Auto:
             if self._iterative is None:
                 self._iterative = Amg()
             self._last = self._iterative
+            try:
+                x = self._iterative.solve(matrix, rhs, initial_guess, limits)
+            except (RuntimeError, ValueError, ArithmeticError):
+                x = None
+            accepted = np.maximum(Amg.residual_limit, 0.0 if limits is None else np.asarray(limits, float))
+            if x is not None and np.all(np.isfinite(x)) and np.all(relative_residual(matrix, x, rhs) <= accepted):
+                return x
+            self.fallbacks += 1
+            self._last = self._direct
         return self._last.solve(matrix, rhs, initial_guess, limits)

@@ -15,6 +15,7 @@ class FluidModel:
     compressible: bool  # Polytropic gas (Eqs. 20-21)
     gamma: float  # Polytropic exponent of Eq. (20)
     sound_speed: float | None  # Artificial sound speed c of a slightly compressible liquid [m/s]; None: incompressible
+    vapour_pressure: float  # Absolute pressure [Pa] at which a liquid cavitates (its solved pressure's floor)
 
 
 @dataclass(frozen=True)

@@ -562,20 +562,21 @@ def build(model: Model, particles: ParticleSet, prediction, around, flow: np.nda
     return PressureProblem(system, right, guess, [None, POTENTIAL_RESIDUAL], role, known, head)
 
 
-def read_solution(problem: PressureProblem, solution: np.ndarray, kind, nearest_wall, clamp_below: float | None):
-    """The gauge pressure of every particle (knowns, unknowns, dummies from their wall particle plus the head) and
-    the position potential (None without one). ``clamp_below``: the least gauge pressure kept, or None."""
+def read_solution(problem: PressureProblem, solution: np.ndarray, kind, nearest_wall, floor: np.ndarray):
+    """The gauge pressure of every particle (knowns, unknowns, dummies from their wall particle plus the head), the
+    position potential (None without one) and which particles' pressures were raised to ``floor`` (per particle,
+    the least gauge pressure kept; -inf: none)."""
     rows = problem.system.particle_of_row
     two = solution.ndim == 2
     gauge = np.where(problem.role == Role.DIRICHLET, problem.known, 0.0)
     gauge[rows] = solution[:, 0] if two else solution
-    if clamp_below is not None:
-        np.maximum(gauge, clamp_below, out=gauge)
+    raised = gauge < floor
+    gauge[raised] = floor[raised]
     dummy = kind == Kind.DUMMY
     gauge[dummy] = gauge[nearest_wall[dummy]] + problem.head[dummy]
     if not two:
-        return gauge, None
+        return gauge, None, raised
     potential = np.zeros(len(kind))
     potential[rows] = solution[:, 1]
     potential[dummy] = potential[nearest_wall[dummy]]
-    return gauge, potential
+    return gauge, potential, raised

@@ -68,6 +68,7 @@ class StepDiagnostics:
     unfitted_fraction: float = 0.0  # Share of the fluid that is interior but has a first-order or no Taylor fit
     pocket_period: float = math.inf  # air.pocket_period at the step's r* and p^n [s]
     trapped_gauge: tuple[float, float] | None = None  # Least and largest gauge pressure of trapped voids [Pa]
+    cavitating: int = 0  # Liquid particles whose solved pressure was below their vapour pressure, raised to it
 
 
 DIAGNOSTIC_ARRAYS = ("surface", "wet", "fluid_neighbours")
@@ -193,12 +194,12 @@ class TimeStepper:
         assembled = time.perf_counter()
         solution = solve(self.solver, problem.system.matrix, problem.right, problem.guess, problem.limits)
         solved = time.perf_counter()
-        gauge, potential = pressure_system.read_solution(
-            problem, solution, self.particles.kind, self.particles.nearest_wall, self._clamp()
+        gauge, potential, raised = pressure_system.read_solution(
+            problem, solution, self.particles.kind, self.particles.nearest_wall, self._pressure_floor()
         )
         self._correct(prediction, around, gauge, dt)
         self._move(prediction, around, potential, dt)
-        self._finish(prediction, around, gauge, problem.system.particle_of_row)
+        self._finish(prediction, around, gauge, problem.system.particle_of_row, raised)
         self.steps += 1
         self.time += dt
         finished = time.perf_counter()
@@ -360,11 +361,22 @@ class TimeStepper:
         """The largest speed of the ``fluid`` rows (the shifting's U; a decomposed stepper takes it over all ranks)."""
         return integration.largest_speed(velocity, fluid)
 
-    def _clamp(self) -> float | None:
-        """The least gauge pressure kept after the solve: zero (with air, absolute zero), or None."""
-        if not self.model.numerics.clamp_negative_pressure:
-            return None
-        return -self.model.atmospheric_pressure if self.has_air else 0.0
+    def _pressure_floor(self) -> np.ndarray:
+        """Per particle, the least gauge pressure kept after the solve: for a liquid's particles, and for the walls
+        (beside the least cavitating liquid), its vapour pressure, where water cavitates instead of holding more
+        tension; with ``clamp_negative_pressure`` zero (with air: the air at absolute zero); -inf elsewhere."""
+        p, model = self.particles, self.model
+        atmospheric = model.atmospheric_pressure
+        liquid = ~model.per_fluid("compressible").astype(bool)
+        vapour = model.per_fluid("vapour_pressure") - atmospheric
+        fluid = p.kind == Kind.FLUID
+        floor = np.full(len(p), -np.inf)
+        floor[fluid] = np.where(liquid, vapour, -np.inf)[p.fluid[fluid]]
+        if liquid.any():
+            floor[p.kind == Kind.WALL] = vapour[liquid].min()
+        if model.numerics.clamp_negative_pressure:
+            np.maximum(floor, -atmospheric if self.has_air else 0.0, out=floor)
+        return floor
 
     def _correct(self, prediction: Prediction, around: Surroundings, gauge: np.ndarray, dt: float) -> None:
         """Eq. (11) with the gradient of Eq. (18), then the collision model and the band viscosity, into the
@@ -427,11 +439,16 @@ class TimeStepper:
         )
 
     def _finish(
-        self, prediction: Prediction, around: Surroundings, gauge: np.ndarray, particle_of_row: np.ndarray
+        self,
+        prediction: Prediction,
+        around: Surroundings,
+        gauge: np.ndarray,
+        particle_of_row: np.ndarray,
+        raised: np.ndarray,
     ) -> None:
         """The particles' new pressure and density (air: its state on the adiabat, its rho* of Eq. 10 setting only
         its mass), the viscous operators for the next step and the step's diagnostics; ``particle_of_row``: the
-        particle of each PPE unknown."""
+        particle of each PPE unknown, ``raised``: the particles whose pressure the solve's floor raised."""
         p, phases = self.particles, around.phases
         fluid = prediction.fluid
         p.pressure = gauge + self.model.atmospheric_pressure
@@ -444,7 +461,7 @@ class TimeStepper:
         counted = self._counted_rows()
         interior = fluid & ~around.surface & counted
         water = interior & ~phases.air
-        error, waters, unfitted, fluids, unknowns = self._totals(
+        error, waters, unfitted, fluids, unknowns, cavitating = self._totals(
             np.array(
                 [
                     np.sum(np.abs(around.density[water] / p.reference_density[water] - 1.0)),
@@ -452,6 +469,7 @@ class TimeStepper:
                     np.sum(interior & (around.coefficients.fit_order < 2)),
                     np.sum(fluid & counted),
                     np.sum(counted[particle_of_row]),
+                    np.sum(raised & fluid & counted & ~phases.air),
                 ],
                 dtype=float,
             )
@@ -465,6 +483,7 @@ class TimeStepper:
             unfitted_fraction=float(unfitted / max(1.0, fluids)),
             pocket_period=around.pocket_period,
             trapped_gauge=around.trapped.gauge_range(),
+            cavitating=int(cavitating),
         )
 
     def _counted_rows(self) -> np.ndarray:
