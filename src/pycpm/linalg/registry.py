@@ -62,11 +62,24 @@ def solve(solver, matrix: scipy.sparse.csr_matrix, rhs: np.ndarray, initial_gues
 
     ``limits`` (one per column, None for the solver's own) loosens the accepted relative
     residual of a column that needs less accuracy; an iterative solver then stops earlier.
+    A solver with a ``fallback()`` (``auto``) is asked for another solver where its answer fails,
+    and that one's answer is checked in turn.
     """
     if matrix.shape[0] == 0 and not getattr(solver, "collective", False):  # A collective solver's ranks all call it
         return np.zeros(rhs.shape)
     columns = 1 if rhs.ndim == 1 else rhs.shape[1]
     wanted = np.array([0.0 if w is None else float(w) for w in ([None] * columns if limits is None else limits)])
+    try:
+        return _checked(solver, matrix, rhs, initial_guess, wanted)
+    except SolverError:
+        other = getattr(solver, "fallback", lambda: None)()
+        if other is None:
+            raise
+        return _checked(other, matrix, rhs, initial_guess, wanted)
+
+
+def _checked(solver, matrix, rhs: np.ndarray, initial_guess, wanted: np.ndarray) -> np.ndarray:
+    """``solver``'s answer, SolverError where it fails or its residual exceeds the accepted one."""
     try:
         x = solver.solve(matrix, rhs, initial_guess, wanted)
     except (RuntimeError, ValueError, ArithmeticError) as error:

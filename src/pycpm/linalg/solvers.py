@@ -22,7 +22,7 @@
 import numpy as np
 import scipy.sparse.linalg
 
-from pycpm.linalg.registry import RESIDUAL_TOLERANCE, SolverUnavailable, register, relative_residual
+from pycpm.linalg.registry import RESIDUAL_TOLERANCE, SolverUnavailable, register
 
 
 def _tolerances(own: float, limits, columns: int) -> list[float]:
@@ -167,7 +167,7 @@ class Auto:
     against 13 in 2D) fill in far more when factorised (docs/performance.md: the third run, and 3D).
     A system with more than ``WIDE_ROW`` entries per row therefore goes to AMG from ``AMG_FROM_WIDE``
     unknowns. A system on which AMG fails or misses its residual limit is solved again by the direct solver
-    (counted in ``fallbacks``), so that one hard system of a violent impact does not end the run.
+    (:meth:`fallback`, counted in ``fallbacks``), so that one hard system of a violent impact does not end the run.
     """
 
     name = "auto"
@@ -197,13 +197,13 @@ class Auto:
             if self._iterative is None:
                 self._iterative = Amg()
             self._last = self._iterative
-            try:
-                x = self._iterative.solve(matrix, rhs, initial_guess, limits)
-            except (RuntimeError, ValueError, ArithmeticError):
-                x = None
-            accepted = np.maximum(Amg.residual_limit, 0.0 if limits is None else np.asarray(limits, float))
-            if x is not None and np.all(np.isfinite(x)) and np.all(relative_residual(matrix, x, rhs) <= accepted):
-                return x
-            self.fallbacks += 1
-            self._last = self._direct
         return self._last.solve(matrix, rhs, initial_guess, limits)
+
+    def fallback(self):
+        """The direct solver, for the system AMG has just failed on (counted); None where the direct solver took it
+        (the registry's ``solve`` asks)."""
+        if self._last is self._direct:
+            return None
+        self.fallbacks += 1
+        self._last = self._direct
+        return self._direct

@@ -68,7 +68,7 @@ class StepDiagnostics:
     unfitted_fraction: float = 0.0  # Share of the fluid that is interior but has a first-order or no Taylor fit
     pocket_period: float = math.inf  # air.pocket_period at the step's r* and p^n [s]
     trapped_gauge: tuple[float, float] | None = None  # Least and largest gauge pressure of trapped voids [Pa]
-    cavitating: int = 0  # Liquid particles whose solved pressure was below their vapour pressure, raised to it
+    cavitating: int = 0  # Liquid particles raised to the solve's floor (their vapour pressure; clamped: zero gauge)
 
 
 DIAGNOSTIC_ARRAYS = ("surface", "wet", "fluid_neighbours")
